@@ -1,11 +1,14 @@
 """DDPG: inference per vehicle, environment step, gradient update, and the projected training time.
 
 Targets (issue 5): inference under 20 ms per vehicle on the CPU (evaluation excluded); training the
-default policy under 30 minutes on 2 CPU cores. The training time is projected from the measured
-step and update costs times the default run's steps (the real run's own time is in its result.json).
+default policy under 30 minutes on 2 CPU cores. The training time is projected from a few hundred
+steps of the agent's own loop times the default run's steps (the real run's own time, with its
+scorings and checkpoints, is in its result.json).
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -26,7 +29,6 @@ def run(report) -> None:
     agent = DDPG(cfg)
     rng = np.random.default_rng(0)
     cases = [("box", "box"), ("library car (vehicle.audi.a2)", "vehicle.audi.a2"), ("library bus", "vehicle.mitsubishi.fusorosa")]
-    step_ms = {}
     for label, name in cases:
         try:
             env = LidarPlacementEnv([name], k=cfg.k, n_points=cfg.n_points)
@@ -43,7 +45,6 @@ def run(report) -> None:
             env.step(actions[next(it) % len(actions)])
 
         sec = median_time(one_step, repeat=15, warmup=2)
-        step_ms[name] = sec * 1e3
         report(f"{label}: env reset + step (k={cfg.k}, {cfg.n_points} pts), ms", sec * 1e3, "ms")
         vehicle = env.vehicles[0]
         obs = observe(vehicle, cfg.n_points, rng)
@@ -58,9 +59,28 @@ def run(report) -> None:
     with _torch_runtime(cfg.torch_threads):
         upd = median_time(agent.update, repeat=15, warmup=3)
     report(f"gradient update (batch {cfg.batch_size}, {cfg.n_points} pts, {cfg.network}), ms", upd * 1e3, "ms")
+    # The options, side by side with the default update above.
+    for label, changes in (("pointer actor", {"actor": "pointer", "actor_hidden": (128,)}),
+                           ("critic reading 32 points near each sensor", {"critic_near_points": 32})):
+        variant = DDPG(cfg.replace(**changes))
+        variant.buffer = agent.buffer
+        with _torch_runtime(cfg.torch_threads):
+            t = median_time(variant.update, repeat=15, warmup=3)
+        report(f"gradient update, {label}, ms", t * 1e3, "ms")
+        report(f"gradient update, {label} / default", t / upd, "x")
     threads = torch.get_num_threads()
     report("torch threads outside learn()", threads, "")
-    for name, ms in step_ms.items():
-        per_step = ms / 1e3 + upd * cfg.updates_per_step
-        report(f"steps/s training on {name}", 1.0 / per_step, "steps/s")
-        report(f"projected {DEFAULT_STEPS} steps on {name}, minutes", DEFAULT_STEPS * per_step / 60, "min", 30.0)
+    # Measured, not projected: the agent's own loop (explore, step, store, update) on three library
+    # vehicles, timed over the steps after the buffer's warm-up. An update alternates critic-only and
+    # critic + actor steps (actor_delay), so single updates time badly; the loop averages them.
+    names = ["vehicle.audi.a2", "vehicle.ford.ambulance", "vehicle.tesla.model3"]
+    env = LidarPlacementEnv(names, k=cfg.k, n_points=cfg.n_points, turn=0.5)
+    measured = 300
+    trainee = DDPG(cfg.replace(learning_starts=64))
+    stamps = []
+    trainee.learn(env, trainee.config.learning_starts + measured,
+                  callback=lambda a, r: stamps.append(time.perf_counter()) or True)
+    per_step = (stamps[-1] - stamps[-measured]) / (measured - 1)
+    report(f"steps/s training on 3 library vehicles (DDPG.learn, {measured} steps)", 1.0 / per_step, "steps/s")
+    report(f"projected {DEFAULT_STEPS} steps, minutes (train() adds scorings and checkpoints)",
+           DEFAULT_STEPS * per_step / 60, "min", 30.0)

@@ -132,6 +132,20 @@ def test_mounts_from_action(roof):
         roof.mounts_from_action(action, snap="air")
 
 
+def test_action_in_a_larger_box_snaps_to_the_edge(roof):
+    big = np.array([[-3.0, -2.0, 0.0], [3.0, 2.0, 3.6]])  # twice the roof in x and y
+    beyond = np.array([[1, 1, 0], [1, -1, 0], [-1, 1, 0], [-1, -1, 0]], dtype=float)
+    mounts = roof.mounts_from_action(beyond, bounds=big)
+    assert sorted((m.x, m.y) for m in mounts) == sorted([(1.5, 1.0), (1.5, -1.0), (-1.5, 1.0), (-1.5, -1.0)])
+    inside = np.array([[0.2, 0.25, 0.0]] * 4)  # (0.6, 0.5) metres: on the roof's 10 cm grid, kept as it is
+    m = roof.mounts_from_action(inside, bounds=big)[0]
+    assert (m.x, m.y) == pytest.approx((0.6, 0.5))
+    m = roof.mounts_from_action(inside)[0]  # over the placement bounds: (0.3, 0.25)
+    assert (m.x, m.y) == pytest.approx((0.3, 0.2), abs=0.051)
+    s = roof.mounts_from_action(np.array([[0.25, 0.25, 0.0]] * 4), snap="surface", bounds=big)[0]
+    assert (s.x, s.y, s.z) == pytest.approx((0.75, 0.5, 1.835))
+
+
 def test_all_regions_use_three_dimensional_chart(box):
     space = SearchSpace(box, SpaceConfig(k=2, spacing=0.25, regions=None))
     assert space.chart == "xyz" and space.param_dims == 3 and space.action_dims == 3

@@ -56,6 +56,73 @@ def test_network_shapes_and_invariances():
     assert {id(p) for p in nets.actor_parameters()} == {id(p) for p in nets.actor_head.parameters()}
 
 
+def test_critic_reads_only_the_points_near_each_sensor():
+    torch.manual_seed(0)
+    nets = ActorCritic(k=2, n_points=40, near_points=5)
+    pts = torch.rand(1, 40, 3) * torch.tensor([4.0, 2.0, 1.5])
+    pts[0, 0] = torch.tensor([0.0, 0.0, 0.0])
+    pts[0, 1] = torch.tensor([4.0, 2.0, 1.5])  # pin the bounding box, so moving other points keeps the frame
+    action = torch.tensor([[[0.9, 0.9, 0.9], [-0.9, -0.9, -0.9]]])
+    context = nets.critic_context(pts)
+    x, half = context
+    assert torch.allclose(half, torch.tensor([[2.0, 1.0, 0.75]]))
+    near = nets.critic_head.near(action, context)
+    assert near.shape == (1, 2, 64)
+    # moving a point far from both sensors changes nothing; moving one of a sensor's nearest changes its features
+    offsets = ((x[:, None] - action[:, :, None]) * half[:, None, None]).norm(dim=-1)[0]  # (2, 40)
+    ranks = offsets.argsort(dim=1)
+    far = next(int(j) for j in range(2, 40) if j not in ranks[:, :5].flatten().tolist())
+    moved = pts.clone()
+    moved[0, far] += torch.tensor([0.01, 0.01, 0.0])
+    assert torch.allclose(nets.critic_head.near(action, nets.critic_context(moved)), near)
+    moved = pts.clone()
+    closest = int(ranks[0, 0]) if int(ranks[0, 0]) > 1 else int(ranks[0, 1])
+    moved[0, closest] += torch.tensor([0.05, -0.05, 0.02])
+    changed = nets.critic_head.near(action, nets.critic_context(moved))
+    assert not torch.allclose(changed[0, 0], near[0, 0])
+    # Q is differentiable in the action through the offsets
+    a = action.clone().requires_grad_(True)
+    nets.q(pts, a).sum().backward()
+    assert a.grad is not None and float(a.grad.abs().sum()) > 0
+    with pytest.raises(ValueError, match="local context"):
+        nets.critic_head(nets.critic_features(pts), action)
+
+
+def test_pointer_actor_chooses_among_the_observed_points():
+    torch.manual_seed(1)
+    nets = ActorCritic(k=3, n_points=30, actor="pointer", actor_hidden=(16,))
+    pts = torch.rand(2, 30, 3) * torch.tensor([4.0, 2.0, 1.5]) + torch.tensor([-2.0, -1.0, 0.0])
+    a = nets.act(pts)
+    x = 2 * (pts - pts.amin(1, keepdim=True)) / (pts.amax(1, keepdim=True) - pts.amin(1, keepdim=True)) - 1
+    assert a.shape == (2, 3, 3)
+    assert torch.all(a >= x.amin(1, keepdim=True) - 1e-6) and torch.all(a <= x.amax(1, keepdim=True) + 1e-6)
+    assert torch.allclose(nets.act(pts[:, torch.randperm(30)]), a, atol=1e-6)
+    # with a score that only rewards height, every sensor goes to the highest point
+    head = nets.actor_head
+    with torch.no_grad():
+        head.point_in.weight.zero_(), head.point_in.bias.zero_(), head.vehicle_in.weight.zero_(), head.directions.zero_()
+        head.point_in.weight[:, -1] = 1.0          # the hidden units read z only
+        head.out.weight.fill_(200.0), head.out.bias.zero_()
+    top = x[torch.arange(2), x[..., 2].argmax(dim=1)]
+    assert torch.allclose(nets.act(pts), top[:, None, :].expand(2, 3, 3), atol=1e-3)
+    # untrained, the sensors start apart: each towards its own random direction
+    fresh = ActorCritic(k=4, n_points=30, actor="pointer")
+    start = fresh.act(pts)[0]
+    assert torch.cdist(start, start)[~torch.eye(4, dtype=torch.bool)].min() > 0.05
+    with pytest.raises(ValueError, match="pointer"):
+        ActorCritic(k=2, n_points=30, network="dense", actor="pointer")
+    with pytest.raises(InputError, match="pointer"):
+        DDPGConfig(actor="pointer", point_frame="metres")
+
+
+def test_pointer_actor_learns_through_the_critic():
+    agent = DDPG(small(seed=4, actor="pointer", actor_hidden=(16,), actor_delay=1))
+    before = [p.detach().clone() for p in agent.nets.actor_parameters()]
+    agent.learn(ToyBandit(), 40)
+    assert not all(torch.equal(b, p) for b, p in zip(before, agent.nets.actor_parameters()))
+    assert np.abs(agent.predict(ToyBandit().reset(seed=0)[0])).max() <= 1.0
+
+
 def test_dense_network_is_tied_to_its_point_count():
     nets = ActorCritic(k=2, n_points=20, network="dense")
     assert nets.act(torch.randn(3, 20, 3)).shape == (3, 2, 3)
@@ -69,7 +136,8 @@ def test_dense_network_is_tied_to_its_point_count():
 def test_config_validation_and_round_trip():
     c = DDPGConfig(point_widths=(8, 16))
     assert DDPGConfig.from_dict(c.to_dict()) == c
-    for bad in (dict(k=0), dict(network="cnn"), dict(rho=0.0), dict(gamma=1.0), dict(critic_hidden=(8,))):
+    for bad in (dict(k=0), dict(network="cnn"), dict(rho=0.0), dict(gamma=1.0), dict(critic_hidden=(8,)),
+                dict(critic_near_points=-1), dict(critic_near_widths=())):
         with pytest.raises(InputError):
             DDPGConfig(**bad)
     with pytest.raises(InputError, match="unknown keys"):
@@ -104,9 +172,10 @@ def test_same_seed_same_training_other_seed_differs():
     assert not torch.are_deterministic_algorithms_enabled()  # learn() restores torch's global flags
 
 
-def test_resume_equals_uninterrupted(tmp_path):
-    full = DDPG(small(seed=2)).learn(ToyBandit(), 50)
-    first = DDPG(small(seed=2)).learn(ToyBandit(), 30)
+@pytest.mark.parametrize("near", [0, 4])
+def test_resume_equals_uninterrupted(tmp_path, near):
+    full = DDPG(small(seed=2, critic_near_points=near)).learn(ToyBandit(), 50)
+    first = DDPG(small(seed=2, critic_near_points=near)).learn(ToyBandit(), 30)
     first.save(tmp_path / "ckpt.pt")
     resumed = DDPG.load(tmp_path / "ckpt.pt").learn(ToyBandit(), 50)  # a fresh env, as after a crash
     assert resumed.rewards == full.rewards

@@ -58,6 +58,52 @@ def test_roof_corner_action_scores_like_the_corner_layout(box_env):
     assert reward < 0.05
 
 
+def test_action_frames_vehicle_and_placement():
+    car = "vehicle.audi.a2"
+    in_vehicle = LidarPlacementEnv([car], k=1, n_points=16, action_frame="vehicle")
+    in_placement = LidarPlacementEnv([car], k=1, n_points=16)
+    assert in_vehicle.describe()["action_frame"] == "vehicle" and in_placement.describe()["action_frame"] == "placement"
+    v_lo, v_hi = in_vehicle.vehicles[0].bounds
+    p_lo, p_hi = in_vehicle.search_space(0).bounds
+    assert np.all(p_hi - p_lo < v_hi - v_lo)  # the roof is smaller than the car
+    # the same point on the roof, written in either frame, gives the same mount
+    point = p_lo + np.array([0.3, 0.6, 0.5]) * (p_hi - p_lo)
+    a_vehicle = 2 * (point - v_lo) / (v_hi - v_lo) - 1
+    a_placement = 2 * (point - p_lo) / (p_hi - p_lo) - 1
+    assert in_vehicle.mounts(0, a_vehicle[None]) == in_placement.mounts(0, a_placement[None])
+    # the front of the car, beyond the roof, snaps to the roof's front edge
+    front = in_vehicle.mounts(0, np.array([[1.0, 0.0, 1.0]]))[0]
+    assert front.x >= p_hi[0] - 0.03  # (a mount sits lifted off a sloped edge, so it may reach past it)
+    with pytest.raises(InputError, match="action frame"):
+        LidarPlacementEnv([car], action_frame="roof")
+
+
+@pytest.mark.parametrize("frame", ["placement", "vehicle"])
+def test_turned_episodes_place_on_the_real_vehicle(frame):
+    car = "vehicle.audi.a2"
+    plain = LidarPlacementEnv([car], k=2, n_points=64, action_frame=frame)
+    turned = LidarPlacementEnv([car], k=2, n_points=64, action_frame=frame, turn=1.0)
+    seen, info = turned.reset(seed=3)
+    obs, plain_info = plain.reset(seed=3)
+    assert info["turned"] and not plain_info["turned"]
+    expect = obs.copy()
+    expect[:, :2] *= -1
+    expect = expect[np.lexsort((expect[:, 2], expect[:, 1], expect[:, 0]))]
+    assert np.array_equal(seen, expect)  # the same points, front to back, sorted again
+    action = np.array([[0.7, 0.4, 0.0], [-0.5, -0.8, 0.0]], dtype=np.float32)
+    _, r_turned, *_, i_turned = turned.step(action)
+    _, r_plain, *_, i_plain = plain.step(action * np.array([-1, -1, 1], dtype=np.float32))
+    assert i_turned["mounts"] == i_plain["mounts"] and r_turned == r_plain
+    # a front-left action on the turned car lands at its back right
+    assert i_turned["mounts"][0]["x"] < 0 and i_turned["mounts"][0]["y"] < 0
+    half = LidarPlacementEnv([car], k=1, n_points=8, turn=0.5)
+    flags = [half.reset(seed=s)[1]["turned"] for s in range(40)]
+    assert 5 < sum(flags) < 35
+    assert half.reset(seed=0, options={"turned": False})[1]["turned"] is False
+    with pytest.raises(InputError, match="turn"):
+        LidarPlacementEnv([car], turn=1.5)
+
+
 def test_vehicle_choice_and_bad_input():
     env = LidarPlacementEnv(["box", "vehicle.audi.a2"], k=1, n_points=16)
     names = {env.reset(seed=s)[1]["vehicle"] for s in range(12)}

@@ -43,6 +43,9 @@ def test_refine_never_loses(run_dir, capsys):
     r = data["refined"]
     assert r["policy_score"] == pytest.approx(data["score"])
     assert r["score"] >= data["score"] and r["evaluations"] > 0 and len(r["mounts"]) == 4
+    # the kept answer is the best of the policy's, the cached local search's and the full-score refinement's
+    assert r["score"] == max(r["policy_score"], r["local_score"], r["occlusion_score"])
+    assert r["full_evaluations"] > 1
 
 
 @pytest.mark.parametrize("args, message", [
@@ -92,5 +95,23 @@ def test_experiments_write_tables(run_dir, tmp_path, capsys):
     row = held["rows"][0]
     assert row["refined"]["score"] >= row["policy_scores"][0] - 1e-9
     assert 0 <= row["policy_ratio"] <= 1.0 + 1e-9 and row["refined_ratio"] >= row["policy_ratio"]
+    # the optimizers' best is what `lidarplace optimize` reports: the methods and the refinement of their best
+    methods = row["optimizers"]["methods"]
+    assert "greedy" in methods and any(m.startswith("refined ") for m in methods)
+    assert row["optimizers"]["best"] == max(m["score"] for m in methods.values())
     assert (out / "holdout.md").is_file() and (out / "result.json").is_file()
     assert main(["experiment", "table-9", "--out", str(out)]) == 2
+
+
+def test_shipped_default_policy(capsys):
+    """The package's policy: made by the README's command, and on the test box it places as Table 4.1 says."""
+    from lidarplace.rl.train import default_policy_path
+
+    folder = default_policy_path().parent
+    config = json.loads((folder / "config.json").read_text())
+    assert (config["vehicles"], config["holdout"], config["steps"], config["agent"]["seed"]) == ("library", 0, 20000, 0)
+    assert config["agent"]["k"] == 4 and (folder / "policy.pt").stat().st_size < 1_000_000
+    capsys.readouterr()
+    assert main(["place", "--policy", "default", "--vehicle", "box", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["score"] >= 0.94  # Table 4.1, library-trained: at least 0.94 (the original 0.90)

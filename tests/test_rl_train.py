@@ -35,8 +35,29 @@ def test_tiny_run_writes_everything(tmp_path):
     curve = result["curve"]
     assert curve["greedy_steps"] == [4, 8, 10] and len(curve["greedy_score"]) == 3
     assert 0.0 <= result["final_greedy"]["train_mean"] <= 1.0
+    assert 4 <= result["policy_step"] <= 10
     config = json.loads((out / "config.json").read_text())
     assert config["agent"]["k"] == 2 and config["agent"]["n_points"] == 32
+
+
+def _train_k1(out, *extra):
+    # one sensor (no self-hiding) and a fast actor: the greedy score moves from one evaluation to the next
+    return main(["train", "--vehicles", "box,vehicle.audi.a2", "--holdout", "0", "--k", "1", "--steps", "24",
+                 "--out", str(out), *TINY, "--set", "actor_lr=0.01", *extra])
+
+
+def test_policy_is_the_best_scoring_snapshot_or_the_last(tmp_path):
+    assert _train_k1(tmp_path / "best") == 0
+    result = json.loads((tmp_path / "best" / "result.json").read_text())
+    steps, scores = result["curve"]["greedy_steps"], result["curve"]["greedy_score"]
+    assert len(set(scores)) > 1 and max(scores) > scores[-1]  # the case worth testing
+    assert result["policy_step"] == steps[scores.index(max(scores))] < 24
+    assert torch.equal(_weights(tmp_path / "best" / "policy.pt"), _weights(tmp_path / "best" / "best.pt"))
+    assert not torch.equal(_weights(tmp_path / "best" / "policy.pt"), _weights(tmp_path / "best" / "checkpoint.pt"))
+    assert _train_k1(tmp_path / "last", "--keep", "last") == 0
+    last = json.loads((tmp_path / "last" / "result.json").read_text())
+    assert last["policy_step"] == 24 and last["curve"]["greedy_score"] == scores
+    assert torch.equal(_weights(tmp_path / "last" / "policy.pt"), _weights(tmp_path / "last" / "checkpoint.pt"))
 
 
 def test_resume_extends_and_equals_an_uninterrupted_run(tmp_path):
@@ -64,6 +85,9 @@ def test_resume_with_other_settings_is_refused(tmp_path, capsys):
     (["--set", "gamma=2"], "gamma"),
     (["--set", "nonsense=1"], "nonsense"),
     (["--steps", "0"], "steps"),
+    (["--keep", "median"], "keep"),
+    (["--action-frame", "roof"], "action-frame"),
+    (["--action-frame", "placement", "--set", "actor=pointer"], "action-frame vehicle"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, message):
     base = {"--vehicles": "box", "--holdout": "0", "--steps": "4"}
@@ -92,6 +116,8 @@ def test_vehicle_sets_and_the_seeded_split(tmp_path):
         "path,label,class,format,scale_to_m,up_axis,length_axis\ncar/a.obj,a,car,obj,0.01,+z,y\n")
     (spec,) = resolve_vehicles(str(tmp_path / "meshes"))
     assert spec.spec.endswith("car/a.obj") and dict(spec.options) == {"scale": 0.01, "up": "+z", "forward": "+y"}
+    mixed = resolve_vehicles(f"library,{tmp_path / 'meshes'},box,vehicle.audi.a2")  # a2 is in the library already
+    assert len(mixed) == 36 and mixed[:34] == lib and mixed[34] == spec and mixed[35].spec == "box"
     with pytest.raises(InputError):
         resolve_vehicles(str(tmp_path))  # a directory without meshes
     with pytest.raises(InputError):

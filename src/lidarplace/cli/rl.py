@@ -27,8 +27,11 @@ def train(
     lidar: LidarOpt = "thesis",
     snap: Annotated[str, typer.Option(help="Action to mounts: candidate (nearest 5 cm mount candidate) or surface (nearest surface point).")] = "candidate",
     region: Annotated[Optional[list[str]], typer.Option("--region", help="Surface region sensors may go (roof, bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all); repeatable. Default: roof.")] = None,
+    action_frame: Annotated[str, typer.Option(help="Box the action spans: placement (the allowed surface's bounding box) or vehicle (its own, the observed points' frame).")] = "placement",
+    turn: Annotated[float, typer.Option(help="Probability that an episode shows the vehicle turned 180 degrees (front to back).")] = 0.5,
     checkpoint_every: Annotated[int, typer.Option(help="Steps between checkpoints.")] = 500,
-    eval_every: Annotated[int, typer.Option(help="Steps between greedy-policy scorings for the curve (0: never).")] = 500,
+    eval_every: Annotated[int, typer.Option(help="Steps between greedy-policy scorings on the training vehicles (the curve, and --keep best) (0: only at the end).")] = 500,
+    keep: Annotated[str, typer.Option(help="policy.pt holds the best-scoring greedy policy of those scorings (best) or the last weights (last).")] = "best",
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Agent hyperparameter NAME=VALUE (see lidarplace.rl.config); repeatable.")] = None,
     seed: SeedOpt = 0,
     json_out: JsonOpt = False,
@@ -47,7 +50,7 @@ def train(
     agent = DDPGConfig().replace(**changes)
     regions = ("roof",) if not region else (None if "all" in region else tuple(region))
     cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), steps=steps, lidar=lidar, snap=snap,
-                      regions=regions, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every)
+                      regions=regions, action_frame=action_frame, turn=turn, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep)
     result = run_train(out, cfg, progress=not no_progress)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
@@ -56,7 +59,8 @@ def train(
     con = console()
     con.print(f"trained {result['steps']} steps on {len(result['train_vehicles'])} vehicle(s) "
               f"({t['steps_per_second']:.1f} steps/s); held out {len(result['holdout_vehicles'])}")
-    con.print(f"greedy %LO_{agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold]")
+    con.print(f"greedy %LO_{agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
+              f"(policy.pt: the weights of step {result['policy_step']})")
     con.print(f"policy: {Path(out) / 'policy.pt'}   curve: {Path(out) / 'curve.png'}   TensorBoard: {Path(out) / 'tensorboard'}")
 
 

@@ -573,37 +573,50 @@ class SearchSpace:
         """Numbers per sensor in an action of :meth:`mounts_from_action`: x, y, z then the free angles."""
         return 3 + len(self.free_angles)
 
-    def indices_from_action(self, action: np.ndarray) -> np.ndarray:
-        """action : (k, action_dims) in [-1, 1] (x, y, z over the placement bounds, then free angles)
-        -> (k,) int64 nearest elements (z is ignored on a top-view chart)."""
-        a = np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims)
-        spatial = a[:, [0, 1]] if self.chart == "xy" else a[:, :3]
-        return self.to_indices(np.concatenate([spatial, a[:, 3:]], axis=1))
+    def indices_from_action(self, action: np.ndarray, bounds: np.ndarray | None = None) -> np.ndarray:
+        """action : (k, action_dims) in [-1, 1] (x, y, z over ``bounds``, then free angles)
+        -> (k,) int64 nearest elements (z is ignored on a top-view chart).
 
-    def mounts_from_action(self, action: np.ndarray, snap: str = "candidate") -> list[Mount]:
+        bounds : (2, 3) metres, the box the action's x, y, z span; default the placement bounds. A
+        larger box (e.g. the vehicle's) reaches beyond the elements, and a point outside them snaps to
+        the nearest one, on the edge of the allowed surface.
+        """
+        a = np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims)
+        spatial_dims = [0, 1] if self.chart == "xy" else [0, 1, 2]
+        if bounds is None:
+            return self.to_indices(np.concatenate([a[:, spatial_dims], a[:, 3:]], axis=1))
+        joint, lo, hi, tree = self._joint
+        b_lo, b_hi = np.asarray(bounds, dtype=np.float64)
+        spatial = (b_lo + (np.clip(a[:, :3], -1.0, 1.0) + 1.0) / 2.0 * (b_hi - b_lo))[:, spatial_dims]
+        n_sp = len(spatial_dims)
+        angles = lo[n_sp:] + (np.clip(a[:, 3:], -1.0, 1.0) + 1.0) / 2.0 * (hi[n_sp:] - lo[n_sp:])
+        _, idx = tree.query(np.concatenate([spatial, angles], axis=1))
+        return np.asarray(idx, dtype=np.int64).reshape(self.k)
+
+    def mounts_from_action(self, action: np.ndarray, snap: str = "candidate", bounds: np.ndarray | None = None) -> list[Mount]:
         """Mounts for an action in [-1, 1]^(k x action_dims), e.g. a DDPG actor's output.
 
-        The action's x, y, z are scaled to the placement bounds, then either snapped to the nearest
-        allowed element (``snap="candidate"``: stays in the regions and constraints, scoreable by the
-        cache) or projected onto the vehicle surface with :func:`lidarplace.surface.snap_to_surface`
-        and lifted along the normal (``snap="surface"``: continuous, any region). Free angles follow
-        the spatial coordinates, scaled to their bounds.
+        The action's x, y, z are scaled to ``bounds`` (default the placement bounds), then either
+        snapped to the nearest allowed element (``snap="candidate"``: stays in the regions and
+        constraints, scoreable by the cache) or projected onto the vehicle surface with
+        :func:`lidarplace.surface.snap_to_surface` and lifted along the normal (``snap="surface"``:
+        continuous, any region). Free angles follow the spatial coordinates, scaled to their bounds.
         """
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims), -1.0, 1.0)
         if snap == "candidate":
-            return self.mounts(self.indices_from_action(a))
+            return self.mounts(self.indices_from_action(a, bounds))
         if snap != "surface":
             raise InputError(f"unknown snap {snap!r}: candidate or surface")
-        lo, hi = self.bounds
+        lo, hi = self.bounds if bounds is None else np.asarray(bounds, dtype=np.float64)
         pts = lo + (a[:, :3] + 1.0) / 2.0 * (hi - lo)
         angles = np.zeros((self.k, 3))
-        bounds = (self.config.roll_bounds, self.config.pitch_bounds, self.config.yaw_bounds)
+        angle_bounds = (self.config.roll_bounds, self.config.pitch_bounds, self.config.yaw_bounds)
         for j, ax in enumerate(self.free_angles):
-            b_lo, b_hi = bounds[ax]
+            b_lo, b_hi = angle_bounds[ax]
             angles[:, ax] = b_lo + (a[:, 3 + j] + 1.0) / 2.0 * (b_hi - b_lo)
         for ax in range(3):
             if ax not in self.free_angles:
-                angles[:, ax] = bounds[ax][0]
+                angles[:, ax] = angle_bounds[ax][0]
         if self.config.placement == "free":
             surf, normals = pts, np.tile([0.0, 0.0, 1.0], (self.k, 1))
             lifts = np.zeros(self.k)

@@ -15,7 +15,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from ..errors import InputError
-from .networks import BOUNDS, FRAMES, NETWORKS
+from .networks import ACTORS, BOUNDS, FRAMES, NETWORKS
 
 
 @dataclass(frozen=True)
@@ -35,6 +35,12 @@ class DDPGConfig:
     network: str = "pointnet"
     """Point encoder: pointnet (shared per-point MLP + max pooling) or dense (flattened sorted points).
     Ours pointnet; original dense."""
+    actor: str = "dense"
+    """Actor head: dense (k x 3 numbers from the whole vehicle's features) or pointer (each sensor a
+    soft choice among the observed points; pointnet, the bounds frame and the env's action_frame =
+    vehicle only). One trial on 2/3 of the library, stopped at 7,000 steps: the pointer reached 0.907
+    on the training vehicles (dense: 0.931-0.936 after 12,000) and 91.8% of the optimizers' best on
+    the held-out ones (dense: 95-97%). Ours dense; original dense."""
     point_widths: tuple[int, ...] = (32, 64, 128)
     """Widths of the shared per-point MLP (pointnet only). Ours (32, 64, 128); original: none (dense)."""
     actor_hidden: tuple[int, ...] = (256, 256)
@@ -45,6 +51,13 @@ class DDPGConfig:
     action_joins: int = 1
     """Critic layer the action joins: 1 after the first (Lillicrap et al.), 0 at the input (TD3).
     Ours 1; original: not found."""
+    critic_near_points: int = 0
+    """Points nearest each sensor the critic reads as offsets in metres (0: none, the critic sees only
+    the whole-vehicle features and the action). Needs the env's action_frame = vehicle. One trial
+    with 32 on 2/3 of the library: 0.81-0.90 on eight training cars over steps 2,000-6,000, where
+    the same run without reached 0.93; stopped there. Ours 0; original: none."""
+    critic_near_widths: tuple[int, ...] = (32, 64)
+    """Widths of the shared MLP over those offsets. Ours (32, 64); original: none."""
     point_frame: str = "bounds"
     """Point normalisation: bounds (the points' bounding box onto [-1, 1], like the action's placement
     bounds, plus the box size) or metres (divided by point_scale). Ours bounds; original: not found."""
@@ -120,11 +133,17 @@ class DDPGConfig:
             problems.append(f"n_points must be >= 1, got {self.n_points}")
         if self.network not in NETWORKS:
             problems.append(f"network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
+        if self.actor not in ACTORS:
+            problems.append(f"actor must be one of {', '.join(ACTORS)}, got {self.actor!r}")
+        elif self.actor == "pointer" and (self.network != "pointnet" or self.point_frame != "bounds"):
+            problems.append("the pointer actor needs network = pointnet and point_frame = bounds")
         if self.action_bound not in BOUNDS:
             problems.append(f"action_bound must be one of {', '.join(BOUNDS)}, got {self.action_bound!r}")
         if self.point_frame not in FRAMES:
             problems.append(f"point_frame must be one of {', '.join(FRAMES)}, got {self.point_frame!r}")
-        for name in ("point_widths", "actor_hidden", "critic_hidden"):
+        if self.critic_near_points < 0:
+            problems.append(f"critic_near_points must be >= 0, got {self.critic_near_points}")
+        for name in ("point_widths", "actor_hidden", "critic_hidden", "critic_near_widths"):
             widths = getattr(self, name)
             if not widths or any(int(w) < 1 for w in widths):
                 problems.append(f"{name} must be positive widths, got {widths}")
@@ -152,7 +171,7 @@ class DDPGConfig:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        for name in ("point_widths", "actor_hidden", "critic_hidden"):
+        for name in ("point_widths", "actor_hidden", "critic_hidden", "critic_near_widths"):
             d[name] = list(d[name])
         return d
 
@@ -163,7 +182,7 @@ class DDPGConfig:
         if unknown:
             raise InputError(f"DDPG config: unknown keys {', '.join(unknown)}")
         d = dict(d)
-        for name in ("point_widths", "actor_hidden", "critic_hidden"):
+        for name in ("point_widths", "actor_hidden", "critic_hidden", "critic_near_widths"):
             if name in d:
                 d[name] = tuple(int(w) for w in d[name])
         return cls(**d)

@@ -144,8 +144,10 @@ class DDPG:
                 bootstrap = self.target.q(nxt, self.target.act(nxt))
                 target_q = target_q + c.gamma * (1 - torch.from_numpy(batch.done)) * bootstrap
 
-        features = self.nets.critic_features(obs)
-        critic_loss = F.mse_loss(self.nets.critic_head(features, action), target_q)
+        encoded = self.nets.encode_for_critic(obs)
+        features = encoded[0]
+        context = self.nets.critic_context(obs)
+        critic_loss = F.mse_loss(self.nets.critic_head(features, action, context), target_q)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
@@ -157,10 +159,10 @@ class DDPG:
 
         # The actor ascends Q; the critic's features are reused (detached), its weights are not updated here.
         features = features.detach()
-        proposal = self.nets.actor_head(self.nets.actor_features(obs, features))
-        if c.action_bound == "invert":
+        proposal = self.nets.propose(obs, encoded)
+        if c.action_bound == "invert" and c.actor == "dense":
             proposal = invert_gradients(proposal)
-        actor_loss = -self.nets.critic_head(features, proposal).mean()
+        actor_loss = -self.nets.critic_head(features, proposal, context).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

@@ -7,10 +7,20 @@
   z = 0, centred in x and y). Metres, not normalised: the networks normalise (see networks.py), so
   the observation means the same thing whatever the agent.
 * step: the action ``(k, 3) float32 in [-1, 1]`` is mapped by the vehicle's
-  :class:`lidarplace.optimize.space.SearchSpace` (``mounts_from_action``): x, y, z scaled to its
-  placement bounds (the bounding box of the allowed surface: by default the roof, the optimizers'
-  default search space, so the corners of the action cube are the roof's corners; on a roof seen
-  one to one from above only x and y count), then snapped onto the body:
+  :class:`lidarplace.optimize.space.SearchSpace` (``mounts_from_action``): x, y, z scaled to a box
+  (``action_frame``), then snapped onto the allowed surface (by default the roof, the optimizers'
+  default search space; on a roof seen one to one from above only x and y count):
+
+  - ``action_frame="placement"`` (default): the bounding box of the allowed surface, so the corners
+    of the action cube are the roof's corners; the network infers that box from the points.
+  - ``action_frame="vehicle"``: the vehicle's bounding box, the same box the networks normalise the
+    observed points by, so an action means the same place as an observed point with those
+    coordinates, and an action beyond the roof snaps to the roof's edge. Needed by the pointer
+    actor and the critic that reads the points near each sensor. Measured on the held-out
+    vehicles (12,000 steps, dense actor): 95.2% of the optimizers' best against 96.4% for the
+    placement frame, with more vehicles below 95% (7 of 21 against 3).
+
+  The snap:
 
   - ``snap="candidate"`` (default): to the nearest mount candidate, the outer-surface grid of
     ``spacing`` = 5 cm the optimizers use (every region but the underside), each already lifted off
@@ -47,6 +57,8 @@ OBS_LIMIT = 50.0
 """Metres: the observation space's bound on every coordinate (no vehicle is 100 m long)."""
 SNAPS = ("surface", "candidate")
 """How an action becomes mounts: onto the surface (continuous) or to the nearest mount candidate."""
+ACTION_FRAMES = ("vehicle", "placement")
+"""The box an action's [-1, 1] spans: the vehicle's bounding box or the allowed surface's."""
 
 
 def observe(vehicle: Vehicle, n_points: int, rng: np.random.Generator) -> np.ndarray:
@@ -56,7 +68,19 @@ def observe(vehicle: Vehicle, n_points: int, rng: np.random.Generator) -> np.nda
     points = np.asarray(surface_points(vehicle, n_points, rng), dtype=np.float32)
     # Sorted again after the cast: float64 noise on a flat face (x = -1.5 +- 1e-16) orders points that
     # are ties in float32, which would leave them unsorted by y and z in the observation itself.
+    return sort_points(points)
+
+
+def sort_points(points: np.ndarray) -> np.ndarray:
+    """(n, 3) points sorted by x, then y, then z."""
     return points[np.lexsort((points[:, 2], points[:, 1], points[:, 0]))]
+
+
+def turn_points(points: np.ndarray) -> np.ndarray:
+    """(n, 3) points of the vehicle turned 180 degrees about z (x, y -> -x, -y), sorted again."""
+    turned = np.array(points, copy=True)
+    turned[:, :2] *= -1
+    return sort_points(turned)
 
 
 class LidarPlacementEnv(gymnasium.Env):
@@ -65,6 +89,11 @@ class LidarPlacementEnv(gymnasium.Env):
     vehicles : library names, mesh paths or :class:`Vehicle` objects (at least one).
     k : sensors per placement. n_points : surface points observed (the original: 6000).
     lidar : preset name or model for every sensor. snap : ``candidate`` or ``surface``.
+    action_frame : ``vehicle`` or ``placement``, the box the action spans.
+    turn : probability that an episode shows the vehicle turned 180 degrees about z: the agent sees
+    the turned points and its action is turned back before it is placed (exact, as a centred
+    vehicle's placement bounds turn into their own negative in x and y), so the placement and its
+    reward are those on the real vehicle. Real meshes come with an unknown forward sign.
     regions : surface regions allowed (default the roof, as the optimizers' search space; None: all
     of them); spacing : mount-candidate grid, metres (with ``surface`` snapping it only sets the
     placement bounds).
@@ -85,6 +114,8 @@ class LidarPlacementEnv(gymnasium.Env):
         metric: MetricSpec | None = None,
         occlude_bodies: bool = True,
         backend: str = "auto",
+        action_frame: str = "placement",
+        turn: float = 0.0,
     ):
         super().__init__()
         if isinstance(vehicles, (str, Path, Vehicle)):
@@ -98,6 +129,12 @@ class LidarPlacementEnv(gymnasium.Env):
             raise InputError(f"n_points must be a whole number >= 1, got {n_points}")
         if snap not in SNAPS:
             raise InputError(f"unknown snap {snap!r}; expected one of {', '.join(SNAPS)}")
+        if action_frame not in ACTION_FRAMES:
+            raise InputError(f"unknown action frame {action_frame!r}; expected one of {', '.join(ACTION_FRAMES)}")
+        self.action_frame = action_frame
+        if not 0.0 <= float(turn) <= 1.0:
+            raise InputError(f"turn is a probability in [0, 1], got {turn}")
+        self.turn = float(turn)
         for v in self.vehicles:
             if np.abs(v.bounds).max() >= OBS_LIMIT:
                 raise InputError(f"{v.name}: larger than the observation space's +-{OBS_LIMIT:g} m")
@@ -121,6 +158,7 @@ class LidarPlacementEnv(gymnasium.Env):
         self._evaluators: dict[int, Evaluator] = {}
         self._index: int | None = None
         self._obs: np.ndarray | None = None
+        self._turned = False
 
     # --- per-vehicle objects, built once ----------------------------------------------------
 
@@ -142,7 +180,8 @@ class LidarPlacementEnv(gymnasium.Env):
     def mounts(self, index: int, action) -> list[Mount]:
         """The k mounts an action (k, 3) in [-1, 1] stands for on vehicle ``index``."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, 3), -1.0, 1.0)
-        return self.search_space(index).mounts_from_action(a, snap=self.snap)
+        bounds = self.vehicles[index].bounds if self.action_frame == "vehicle" else None
+        return self.search_space(index).mounts_from_action(a, snap=self.snap, bounds=bounds)
 
     def vehicle_index(self, which) -> int:
         """Index of a vehicle given by index or name."""
@@ -164,16 +203,26 @@ class LidarPlacementEnv(gymnasium.Env):
             index = int(self.np_random.integers(len(self.vehicles)))
         self._index = index
         self._obs = observe(self.vehicles[index], self.n_points, self.np_random)
-        return self._obs.copy(), {"vehicle": self.vehicles[index].name, "vehicle_index": index}
+        if options.get("turned") is not None:
+            self._turned = bool(options["turned"])
+        else:
+            # No draw when turning is off: the random stream stays what it was without the option.
+            self._turned = bool(self.turn > 0 and self.np_random.random() < self.turn)
+        if self._turned:
+            self._obs = turn_points(self._obs)
+        return self._obs.copy(), {"vehicle": self.vehicles[index].name, "vehicle_index": index, "turned": self._turned}
 
     def step(self, action):
         if self._index is None:
             raise RuntimeError("call reset() before step()")
         index = self._index
+        action = np.array(action, dtype=np.float64).reshape(self.k, 3)
+        if self._turned:
+            action[:, :2] *= -1  # back to the vehicle as it stands
         mounts = self.mounts(index, action)
         # Snapped mounts sit on the outside of the body by construction: the inside-the-vehicle check is skipped.
         result = self.evaluator(index).evaluate(mounts, check=False, occlude_bodies=self.occlude_bodies)
-        info = {"vehicle": self.vehicles[index].name, "vehicle_index": index,
+        info = {"vehicle": self.vehicles[index].name, "vehicle_index": index, "turned": self._turned,
                 "mounts": [m.to_dict() for m in mounts], "score": result.score}
         # A copy: Gymnasium users may keep and modify what they are given.
         return self._obs.copy(), float(result.score), True, False, info
@@ -181,6 +230,6 @@ class LidarPlacementEnv(gymnasium.Env):
     def describe(self) -> dict:
         """What a run records of its environment."""
         return {"id": ENV_ID, "vehicles": [v.name for v in self.vehicles], "k": self.k, "n_points": self.n_points,
-                "lidar": self.lidar.to_dict(), "snap": self.snap, "regions": None if self.regions is None else list(self.regions),
+                "lidar": self.lidar.to_dict(), "snap": self.snap, "action_frame": self.action_frame, "turn": self.turn, "regions": None if self.regions is None else list(self.regions),
                 "spacing": self.spacing, "cylinder": self.cylinder.to_dict(), "metric": self.metric.to_dict(),
                 "occlude_bodies": self.occlude_bodies}

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Sequence
 
@@ -79,19 +80,23 @@ def _policy_for(name: str, out: Path, run: Path | None, steps: int, seed: int, p
 
 def _optimizers_best(vehicle: Vehicle, k: int, methods: Sequence[str], budget, seed: int, regions, spacing: float,
                      lidar="thesis") -> dict:
-    """Each method's full score on ``vehicle`` and the best of them."""
-    from ..optimize import CoverageCache, SearchSpace, SpaceConfig, optimize
+    """What ``lidarplace optimize`` finds on ``vehicle``: each method's full score, then the
+    occlusion-aware refinement of the best answers, and the best of them all."""
+    from ..optimize import SpaceConfig, as_budget
+    from ..optimize.run import RunConfig, run_optimize
 
-    space = SearchSpace(vehicle, SpaceConfig(k=k, lidar=lidar, regions=regions, spacing=spacing))
-    cache = CoverageCache.build(space)
-    per = {}
-    for method in methods:
-        result = optimize(space, method, budget=budget, seed=seed, cache=cache)
-        per[method] = {"score": float(result.score_full), "cached_score": float(result.score),
-                       "mounts": [m.to_dict() for m in result.mounts], "evaluations": int(result.evaluations),
-                       "seconds": float(result.seconds), **({"extra": result.extra} if result.extra else {})}
+    config = RunConfig(vehicle=vehicle.name, space=SpaceConfig(k=k, lidar=lidar, regions=regions, spacing=spacing),
+                       methods=tuple(methods), budget=as_budget(budget), seed=seed, layouts=())
+    run = run_optimize(config, vehicle=vehicle)
+    per = {m: {"score": float(e["score_full"]), "cached_score": float(e["score"]), "mounts": e["mounts"],
+               "evaluations": int(e["evaluations"]), "seconds": float(e["seconds"]),
+               **({"extra": e["extra"]} if e.get("extra") else {})} for m, e in run["methods"].items()}
+    if run["refined"] is not None:
+        r = run["refined"]
+        per[f"refined {r['from']}"] = {"score": float(r["score_full"]), "cached_score": float(r["score"]),
+                                       "mounts": r["mounts"], "evaluations": int(r["evaluations"]), "seconds": float(r["seconds"])}
     best = max(per, key=lambda m: per[m]["score"])
-    return {"methods": per, "best_method": best, "best": per[best]["score"], "candidates": int(space.n),
+    return {"methods": per, "best_method": best, "best": per[best]["score"], "candidates": int(run["space"]["elements"]),
             "regions": None if regions is None else list(regions), "spacing": spacing}
 
 
@@ -197,11 +202,14 @@ def holdout(out: str | Path, steps: int = 10_000, run: Path | None = None, vehic
         raise InputError(f"{run}: the run held no vehicle out and no --extra vehicles were given")
     env_meta = agent.meta.get("env", {})
     regions = env_meta.get("regions")
+    loaded = [(spec, group, spec.load()) for spec, group in unseen]
+    # Mesh files are often all called body.dae or model.obj: their folder tells them apart.
+    taken = Counter(v.name for _, _, v in loaded)
     rows = []
-    for spec, group in unseen:
-        vehicle = spec.load()
+    for spec, group, vehicle in loaded:
+        label = vehicle.name if taken[vehicle.name] == 1 else f"{Path(spec.spec).parent.name}/{vehicle.name}"
         ev = _evaluate_policy(agent, vehicle, evaluations, seed=seed + 2000)
-        row = {"vehicle": vehicle.name, "spec": spec.spec, "group": group, "policy_mean": ev["mean"], "policy_std": ev["std"],
+        row = {"vehicle": label, "spec": spec.spec, "group": group, "policy_mean": ev["mean"], "policy_std": ev["std"],
                "policy_scores": ev["scores"], "inference_ms_median": ev["inference_ms_median"]}
         if refine:
             placed = place(agent, vehicle, seed=seed + 2000)
@@ -213,7 +221,7 @@ def holdout(out: str | Path, steps: int = 10_000, run: Path | None = None, vehic
         if refine:
             row["refined_ratio"] = row["refined"]["score"] / best["best"] if best["best"] > 0 else math.nan
         rows.append(row)
-        log.info("%s: policy %.4f, best optimizer %.4f", vehicle.name, ev["mean"], best["best"])
+        log.info("%s: policy %.4f, best optimizer %.4f", label, ev["mean"], best["best"])
     result = {"kind": "experiment", "experiment": "holdout", "run": str(run), "k": 4, "rows": rows,
               "mean_policy_ratio": float(np.mean([r["policy_ratio"] for r in rows])),
               "min_policy_ratio": float(np.min([r["policy_ratio"] for r in rows]))}

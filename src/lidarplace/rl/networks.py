@@ -9,11 +9,21 @@ Two families of point encoder:
   tied to one point count and to the sort order.
 
 Point frame (``frame``): ``metres`` divides the points by a fixed ``point_scale``; ``bounds`` (default)
-maps each axis of the points' bounding box onto [-1, 1], the same frame the action lives in (the
-action is scaled to the vehicle's placement bounds), and appends the box's size / ``point_scale``
-(3 numbers) to the features, so the net knows both the shape and the size.
+maps each axis of the points' bounding box onto [-1, 1], the frame the action lives in when the
+environment scales it to the vehicle's bounding box (``action_frame="vehicle"``, its default), and
+appends the box's size / ``point_scale`` (3 numbers) to the features, so the net knows both the
+shape and the size.
+
+The actor is a dense head (k x 3 numbers from the whole vehicle's features, the original's) or a
+pointer (each sensor a softmax-weighted mean of the observed points, scored point by point).
 
 The actor's output is kept in [-1, 1] by inverted gradients (default) or a tanh (the original's).
+
+The critic may also read the points near each sensor (``near_points`` > 0): for every sensor the
+``near_points`` observed points closest to it, as offsets from it in metres, through a shared MLP and a
+max, so Q sees the local shape under and around each sensor (an edge, a step, something taller
+nearby) and its gradient says which way along the body to move. This needs the action to live in the
+points' frame (the environment's ``action_frame="vehicle"``).
 
 Actor and critic may share one point encoder (``shared_encoder``, default for pointnet): the critic
 trains it; the actor reads its features without passing gradients back into it (as in SAC-AE / DrQ).
@@ -32,6 +42,8 @@ NETWORKS = ("pointnet", "dense")
 """Encoder families."""
 FRAMES = ("bounds", "metres")
 """How points are normalised before the encoder."""
+ACTORS = ("dense", "pointer")
+"""Actor heads: dense layers to k x 3 numbers, or a soft choice of k observed points."""
 BOUNDS = ("invert", "tanh")
 """How the actor keeps its action in [-1, 1]: inverted gradients or a tanh squash."""
 
@@ -71,12 +83,17 @@ class PointEncoder(nn.Module):
         self.frame, self.point_scale = frame, float(point_scale)
         self.out_features = widths[-1] + (3 if frame == "bounds" else 0)
 
-    def forward(self, points: torch.Tensor) -> torch.Tensor:
+    def encode(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(features (b, f), per-point features (b, n, widths[-1]), normalised points (b, n, 3))."""
         x, extra = normalise_points(points, self.frame, self.point_scale)
         b, n, _ = x.shape
         # 2-D matmuls and max with indices: about a third faster than 3-D Linear + amax on the CPU.
-        pooled = self.point_mlp(x.reshape(b * n, 3)).view(b, n, -1).max(dim=1).values
-        return pooled if extra is None else torch.cat([pooled, extra], dim=1)
+        per_point = self.point_mlp(x.reshape(b * n, 3)).view(b, n, -1)
+        pooled = per_point.max(dim=1).values
+        return (pooled if extra is None else torch.cat([pooled, extra], dim=1)), per_point, x
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        return self.encode(points)[0]
 
 
 class FlatEncoder(nn.Module):
@@ -126,6 +143,48 @@ class ActorHead(nn.Module):
         return torch.tanh(a) if self.bound == "tanh" else a
 
 
+DIRECTION_SHARPNESS = 4.0
+"""Initial length of the pointer's per-sensor directions: softmax weights of the farthest and the
+nearest point along one differ by up to e^8 on the [-1, 1] frame."""
+
+
+class PointerHead(nn.Module):
+    """Features, per-point features and normalised points -> action (b, k, 3) in [-1, 1]: each sensor
+    at a soft choice among the observed points.
+
+    Every point gets a score per sensor from its own features, the whole vehicle's and its
+    coordinates (PointNet's segmentation head); a softmax over the points turns the scores into
+    weights and the sensor goes to the weighted mean of the points. The action is then always inside
+    the points' hull, and "the highest point towards the front left" is a simple function to learn,
+    whatever the vehicle's shape. Needs the points' frame to be the action's (``point_frame="bounds"``
+    and the environment's ``action_frame="vehicle"``).
+    """
+
+    def __init__(self, in_features: int, point_features: int, k: int, hidden: Sequence[int]):
+        super().__init__()
+        self.k, self.bound = int(k), "pointer"
+        # The first layer over [point features, vehicle features, xyz], split in two: the vehicle's half
+        # is computed once per vehicle, not once per point.
+        self.point_in = nn.Linear(point_features + 3, hidden[0])
+        self.vehicle_in = nn.Linear(in_features, hidden[0], bias=False)
+        self.body = mlp([*hidden], last_activation=True) if len(hidden) > 1 else nn.Identity()
+        self.out = nn.Linear(hidden[-1], self.k)
+        nn.init.uniform_(self.out.weight, -3e-3, 3e-3)
+        nn.init.zeros_(self.out.bias)
+        # Identical sensors at one point get identical gradients from a critic that is symmetric in
+        # them, and stay together for good; a learned direction per sensor, random at the start,
+        # sends each towards another extreme point of the vehicle first.
+        d = torch.randn(self.k, 3)
+        self.directions = nn.Parameter(DIRECTION_SHARPNESS * d / d.norm(dim=1, keepdim=True))
+
+    def forward(self, features: torch.Tensor, per_point: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        b, n, _ = points.shape
+        h = self.point_in(torch.cat([per_point, points], dim=2)) + self.vehicle_in(features)[:, None, :]
+        scores = self.out(self.body(torch.relu(h))).view(b, n, self.k) + points @ self.directions.T
+        weights = torch.softmax(scores, dim=1)                      # over the points, per sensor
+        return torch.einsum("bnk,bnd->bkd", weights, points)
+
+
 def invert_gradients(action: torch.Tensor) -> torch.Tensor:
     """``action`` with its gradient inverted at the bounds [-1, 1] (Hausknecht & Stone 2016).
 
@@ -144,22 +203,54 @@ def invert_gradients(action: torch.Tensor) -> torch.Tensor:
     return action
 
 
+def local_context(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(b, n, 3) metres -> (points in their bounding box's [-1, 1] frame (b, n, 3), half sizes (b, 3) metres)."""
+    x, size = normalise_points(points, "bounds", 1.0)
+    return x, size / 2.0
+
+
+class SensorNeighbourhood(nn.Module):
+    """The points near each sensor -> (b, k, f): the ``near_points`` observed points closest to a sensor,
+    as offsets from it in metres, through a shared MLP and a max over them.
+
+    The choice of neighbours carries no gradient; the offsets do, so Q is differentiable in the action.
+    """
+
+    def __init__(self, near_points: int, widths: Sequence[int]):
+        super().__init__()
+        self.near_points = int(near_points)
+        self.mlp = mlp([3, *widths], last_activation=True)
+        self.out_features = int(widths[-1])
+
+    def forward(self, action: torch.Tensor, context: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        x, half = context
+        b, n, _ = x.shape
+        k = action.shape[1]
+        offsets = (x[:, None, :, :] - action[:, :, None, :]) * half[:, None, None, :]   # (b, k, n, 3) metres
+        m = min(self.near_points, n)
+        nearest = offsets.detach().square().sum(-1).topk(m, dim=-1, largest=False).indices
+        near = offsets.gather(2, nearest[..., None].expand(b, k, m, 3))
+        return self.mlp(near.reshape(-1, 3)).view(b, k, m, -1).max(dim=2).values
+
+
 class CriticHead(nn.Module):
-    """Features (b, f) and action (b, k, 3) -> Q (b,).
+    """Features (b, f) and action (b, k, 3) [and the points' local context] -> Q (b,).
 
     action_joins : 1 joins the action after the first layer (Lillicrap et al.: a wide flattened input
     is reduced before it meets the action); 0 joins it at the input (Fujimoto et al.'s TD3), so every
     layer can mix where the sensors go with what the vehicle looks like.
     """
 
-    def __init__(self, in_features: int, k: int, hidden: Sequence[int], action_joins: int = 1):
+    def __init__(self, in_features: int, k: int, hidden: Sequence[int], action_joins: int = 1,
+                 near_points: int = 0, near_widths: Sequence[int] = (32, 64)):
         super().__init__()
         if len(hidden) < 2:
             raise ValueError(f"the critic needs at least two hidden layers, got {tuple(hidden)}")
         if action_joins not in (0, 1):
             raise ValueError(f"action_joins must be 0 or 1, got {action_joins}")
         self.action_joins = action_joins
-        n_act = 3 * int(k)
+        self.near = SensorNeighbourhood(near_points, near_widths) if near_points > 0 else None
+        n_act = 3 * int(k) + (int(k) * self.near.out_features if self.near is not None else 0)
         if action_joins == 0:
             self.first = nn.Identity()
             self.body = mlp([in_features + n_act, *hidden], last_activation=True)
@@ -168,9 +259,14 @@ class CriticHead(nn.Module):
             self.body = mlp([hidden[0] + n_act, *hidden[1:]], last_activation=True)
         self.out = _small_init(nn.Linear(hidden[-1], 1))
 
-    def forward(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        h = torch.cat([self.first(features), action.flatten(1)], dim=1)
-        return self.out(self.body(h)).squeeze(1)
+    def forward(self, features: torch.Tensor, action: torch.Tensor,
+                context: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        parts = [self.first(features), action.flatten(1)]
+        if self.near is not None:
+            if context is None:
+                raise ValueError("this critic reads the points near each sensor: pass the points' local context")
+            parts.append(self.near(action, context).flatten(1))
+        return self.out(self.body(torch.cat(parts, dim=1))).squeeze(1)
 
 
 class ActorCritic(nn.Module):
@@ -179,29 +275,51 @@ class ActorCritic(nn.Module):
     def __init__(self, k: int, n_points: int, network: str = "pointnet", point_widths: Sequence[int] = (32, 64, 128),
                  actor_hidden: Sequence[int] = (256, 256), critic_hidden: Sequence[int] = (256, 256),
                  frame: str = "bounds", point_scale: float = 5.0, shared_encoder: bool = True,
-                 action_bound: str = "invert", action_joins: int = 1):
+                 action_bound: str = "invert", action_joins: int = 1, near_points: int = 0,
+                 near_widths: Sequence[int] = (32, 64), actor: str = "dense"):
         super().__init__()
+        if actor not in ACTORS:
+            raise ValueError(f"unknown actor {actor!r}; expected one of {', '.join(ACTORS)}")
+        if actor == "pointer" and (network != "pointnet" or frame != "bounds"):
+            raise ValueError("the pointer actor needs the pointnet encoder and the bounds point frame")
         self.k, self.n_points, self.network = int(k), int(n_points), network
         self.critic_encoder = make_encoder(network, n_points, point_widths, frame, point_scale)
         # A flat encoder has no weights, so "sharing" it costs nothing and changes nothing.
         self.shared_encoder = bool(shared_encoder) or network == "dense"
         self.actor_encoder = None if self.shared_encoder else make_encoder(network, n_points, point_widths, frame, point_scale)
         f = self.critic_encoder.out_features
-        self.actor_head = ActorHead(f, k, actor_hidden, action_bound)
-        self.critic_head = CriticHead(f, k, critic_hidden, action_joins)
+        self.actor = actor
+        if actor == "pointer":
+            self.actor_head = PointerHead(f, int(point_widths[-1]), k, actor_hidden)
+        else:
+            self.actor_head = ActorHead(f, k, actor_hidden, action_bound)
+        self.critic_head = CriticHead(f, k, critic_hidden, action_joins, near_points, near_widths)
 
     # --- the pieces an update needs ---------------------------------------------------------
 
     def critic_features(self, points: torch.Tensor) -> torch.Tensor:
         return self.critic_encoder(points)
 
-    def actor_features(self, points: torch.Tensor, critic_features: torch.Tensor | None = None) -> torch.Tensor:
-        """The actor's input features; with a shared encoder, the critic's features detached."""
+    def critic_context(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """What a critic that reads the points near each sensor needs besides the features (else None)."""
+        return local_context(points) if self.critic_head.near is not None else None
+
+    def encode_for_critic(self, points: torch.Tensor) -> tuple:
+        """What the critic's encoder makes of the points: (features,) or, for a pointer actor,
+        (features, per-point features, normalised points), which the actor reuses when shared."""
+        if self.actor == "pointer":
+            return self.critic_encoder.encode(points)
+        return (self.critic_encoder(points),)
+
+    def propose(self, points: torch.Tensor, encoded: tuple | None = None) -> torch.Tensor:
+        """The actor's raw output (b, k, 3); with a shared encoder it reads ``encoded`` (the critic's,
+        detached: the actor does not train the encoder)."""
         if self.actor_encoder is not None:
-            return self.actor_encoder(points)
-        if critic_features is None:
-            critic_features = self.critic_encoder(points)
-        return critic_features.detach()
+            encoded = self.actor_encoder.encode(points) if self.actor == "pointer" else (self.actor_encoder(points),)
+        else:
+            encoded = encoded if encoded is not None else self.encode_for_critic(points)
+            encoded = tuple(t.detach() for t in encoded)
+        return self.actor_head(*encoded)
 
     def actor_parameters(self):
         yield from self.actor_head.parameters()
@@ -216,11 +334,11 @@ class ActorCritic(nn.Module):
 
     def act(self, points: torch.Tensor) -> torch.Tensor:
         """mu(s): (b, n, 3) -> (b, k, 3) in [-1, 1] (an ``invert`` output clamped)."""
-        return self.actor_head(self.actor_features(points)).clamp(-1.0, 1.0)
+        return self.propose(points).clamp(-1.0, 1.0)
 
     def q(self, points: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Q(s, a): (b, n, 3), (b, k, 3) -> (b,)."""
-        return self.critic_head(self.critic_features(points), action)
+        return self.critic_head(self.critic_features(points), action, self.critic_context(points))
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         return self.act(points)
@@ -236,6 +354,7 @@ def build_networks(config, seed: int) -> tuple[ActorCritic, ActorCritic]:
             actor_hidden=config.actor_hidden, critic_hidden=config.critic_hidden, frame=config.point_frame,
             point_scale=config.point_scale, shared_encoder=config.shared_encoder,
             action_bound=config.action_bound, action_joins=config.action_joins,
+            near_points=config.critic_near_points, near_widths=config.critic_near_widths, actor=config.actor,
         )
     target = copy.deepcopy(nets)
     for p in target.parameters():

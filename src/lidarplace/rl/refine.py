@@ -1,11 +1,17 @@
-"""``place --refine``: polish a policy's placement with the optimizers' 1-swap local search.
+"""``place --refine``: polish a policy's placement with the optimizers' local searches.
 
-The policy's mounts seed :class:`lidarplace.optimize.greedy.Greedy`'s local-search phase (best
-single-sensor moves, slot by slot, until a full cycle finds none) on the mount candidates of the
-regions the policy places in (all of them by default, or those within ``radius`` of its sensors),
-scored by their coverage cache. From a policy's answer it converges in a few moves (a library car:
-about 2 s, cache included, at 5 cm candidates). The answer is re-scored by a full evaluation, other
-sensors' bodies included; the better of it and the policy's own placement is kept.
+Two stages, as ``lidarplace optimize`` finishes its methods' answers:
+
+1. The policy's mounts seed :class:`lidarplace.optimize.greedy.Greedy`'s local-search phase (best
+   single-sensor moves, slot by slot, until a full cycle finds none) on the mount candidates of the
+   regions the policy places in (all of them by default, or those within ``radius`` of its
+   sensors), scored by their coverage cache. From a policy's answer it converges in a few moves (a
+   library car: about 2 s, cache included, at 5 cm candidates).
+2. The cache leaves the other sensors' bodies out, so the better of that answer and the policy's
+   own is refined on the full score (:func:`lidarplace.optimize.refine.refine`, ``occlusion_evaluations``
+   full evaluations at most): on curved roofs the cached optimum packs sensors where they hide one another.
+
+The best full score of the policy's placement and the two stages is kept.
 """
 
 from __future__ import annotations
@@ -26,11 +32,12 @@ REFINE_METHODS = ("local",)
 
 
 def refine_placement(env, mounts: Sequence[Mount], method: str = "local", budget="300000,60s", seed: int = 0,
-                     radius: float | None = None, spacing: float = 0.05) -> dict:
+                     radius: float | None = None, spacing: float = 0.05, occlusion_evaluations: int = 200) -> dict:
     """Refine ``mounts`` on ``env``'s vehicle 0; returns a dict for result.json (mounts, score, ...).
 
     env : the one-vehicle LidarPlacementEnv the policy placed on (its LiDAR, regions, evaluator).
     radius : metres around the policy's sensors to search (None: every candidate); spacing : candidate grid, metres.
+    occlusion_evaluations : full evaluations of the second stage (0: none).
     """
     from ..optimize import CoverageCache, SearchSpace, SpaceConfig, as_budget, drive, finish, full_evaluator
     from ..surface import mount_candidates
@@ -58,18 +65,31 @@ def refine_placement(env, mounts: Sequence[Mount], method: str = "local", budget
         start = space.repair(start)
     from ..optimize.greedy import Greedy
 
+    from ..optimize.refine import RefineConfig, refine
+
     opt = Greedy.local_search_from(space, start, float(cache.score(start)), seed)
     result = drive(opt, cache, as_budget(budget))
-    result = finish(result, space, full_evaluator(space, cache, evaluator))
-    improved = result.score_full > start_score
-    chosen = list(result.mounts) if improved else list(mounts)
+    full_ev = full_evaluator(space, cache, evaluator)
+    result = finish(result, space, full_ev)
+    # (full score, mounts) of every stage; the first that is best wins
+    stages = [(start_score, list(mounts)), (result.score_full, list(result.mounts))]
+    occlusion = None
+    if occlusion_evaluations > 0:
+        seed_set = result.indices if result.score_full >= start_score else start
+        occlusion = refine(space, cache, full_ev, seed_set, RefineConfig(evaluations=occlusion_evaluations))
+        stages.append((occlusion.score_full, list(occlusion.evaluation.mounts)))
+    best_score, chosen = max(stages, key=lambda stage: stage[0])
     return {
         "method": method,
-        "score": float(max(result.score_full, start_score)),
+        "score": float(best_score),
         "policy_score": float(start_score),
-        "improved": bool(improved),
+        "improved": bool(best_score > start_score),
+        "local_score": float(result.score_full),
+        "occlusion_score": None if occlusion is None else float(occlusion.score_full),
+        "occlusion_moves": 0 if occlusion is None else int(occlusion.moves),
         "mounts": [m.to_dict() for m in chosen],
         "evaluations": int(result.evaluations),
+        "full_evaluations": 1 + (0 if occlusion is None else int(occlusion.evaluations)),
         "swaps": int(opt.swaps),
         "candidates": int(space.n),
         "radius": radius,

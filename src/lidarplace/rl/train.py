@@ -93,21 +93,24 @@ def vehicles_in_dir(path: Path) -> list[VehicleSpec]:
 
 
 def resolve_vehicles(text: str) -> list[VehicleSpec]:
-    """``library``, a directory of meshes, or comma-separated names / mesh paths."""
+    """Comma-separated parts, each ``library`` (its 34 blueprints), a directory of meshes (its
+    manifest.csv rows, else every mesh file) or one library name / mesh path; repeats dropped."""
     text = text.strip()
-    if not text:
+    parts = [part.strip() for part in text.split(",") if part.strip()]
+    if not parts:
         raise InputError("--vehicles: give `library`, a directory of meshes, or NAME,NAME,...")
-    if text == "library":
-        return [VehicleSpec(n) for n in library_vehicles()]
-    if Path(text).is_dir():
-        specs = vehicles_in_dir(Path(text))
-        if not specs:
-            raise InputError(f"--vehicles {text}: no mesh files ({', '.join(MESH_SUFFIXES)}) in the directory")
-        return specs
-    specs = [VehicleSpec(part.strip()) for part in text.split(",") if part.strip()]
-    if not specs:
-        raise InputError(f"--vehicles {text!r}: no vehicle named")
-    return specs
+    specs: list[VehicleSpec] = []
+    for part in parts:
+        if part == "library":
+            specs += [VehicleSpec(n) for n in library_vehicles()]
+        elif Path(part).is_dir():
+            found = vehicles_in_dir(Path(part))
+            if not found:
+                raise InputError(f"--vehicles {part}: no mesh files ({', '.join(MESH_SUFFIXES)}) in the directory")
+            specs += found
+        else:
+            specs.append(VehicleSpec(part))
+    return list(dict.fromkeys(specs))
 
 
 def parse_fraction(text: str | float) -> float:
@@ -149,26 +152,44 @@ class TrainConfig:
     """Action to mounts: candidate (nearest 5 cm mount candidate) or surface (nearest surface point); see env.py."""
     regions: tuple[str, ...] | None = ("roof",)
     """Surface regions allowed (None: every region of the outer surface)."""
+    turn: float = 0.5
+    """Probability that an episode shows the vehicle turned 180 degrees about z (see env.py): a
+    policy that has seen both ways round places on a mesh whose front is at -x as well."""
+    action_frame: str = "placement"
+    """The box the action's [-1, 1] spans: placement (the allowed surface's) or vehicle (its bounding box, the points' frame); see env.py."""
     agent: DDPGConfig = field(default_factory=DDPGConfig)
     """The agent's hyperparameters (k, point count and seed among them)."""
     checkpoint_every: int = 500
     """Steps between checkpoints."""
     eval_every: int = 500
     """Steps between scorings of the greedy policy for the curve (0: only at the end)."""
-    eval_vehicles: int = 8
-    """Training vehicles (the first ones) the greedy policy is scored on, one point sample each."""
+    eval_vehicles: int = 0
+    """Training vehicles (the first ones) the greedy policy is scored on, one point sample each (0: all of them)."""
+    keep: str = "best"
+    """Which weights become policy.pt: best (the greedy policy that scored highest on the training
+    vehicles at the evaluations: DDPG's score swings from one evaluation to the next) or last."""
 
     def __post_init__(self) -> None:
         if self.steps < 1:
             raise InputError(f"--steps must be at least 1, got {self.steps}")
-        if self.checkpoint_every < 1 or self.eval_every < 0 or self.eval_vehicles < 1:
-            raise InputError("checkpoint_every and eval_vehicles must be >= 1, eval_every >= 0")
+        if self.action_frame not in ("vehicle", "placement"):
+            raise InputError(f"--action-frame must be vehicle or placement, got {self.action_frame!r}")
+        if self.checkpoint_every < 1 or self.eval_every < 0 or self.eval_vehicles < 0:
+            raise InputError("checkpoint_every must be >= 1, eval_every and eval_vehicles >= 0")
+        if self.action_frame != "vehicle" and (self.agent.actor == "pointer" or self.agent.critic_near_points > 0):
+            raise InputError("the pointer actor and a critic that reads the points near each sensor place "
+                             "sensors in the points' frame: they need --action-frame vehicle")
+        if not 0.0 <= self.turn <= 1.0:
+            raise InputError(f"--turn is a probability in [0, 1], got {self.turn}")
+        if self.keep not in ("best", "last"):
+            raise InputError(f"--keep must be best or last, got {self.keep!r}")
 
     def to_dict(self) -> dict:
         return {"vehicles": self.vehicles, "holdout": self.holdout, "steps": self.steps, "lidar": self.lidar,
                 "snap": self.snap, "regions": None if self.regions is None else list(self.regions),
-                "agent": self.agent.to_dict(), "checkpoint_every": self.checkpoint_every, "eval_every": self.eval_every,
-                "eval_vehicles": self.eval_vehicles}
+                "action_frame": self.action_frame, "turn": self.turn, "agent": self.agent.to_dict(),
+                "checkpoint_every": self.checkpoint_every, "eval_every": self.eval_every,
+                "eval_vehicles": self.eval_vehicles, "keep": self.keep}
 
     def same_run(self) -> dict:
         """The settings a resumed run must share with the original (steps may grow)."""
@@ -181,7 +202,7 @@ def make_env(specs: Sequence[VehicleSpec], cfg: TrainConfig):
     from .env import LidarPlacementEnv
 
     return LidarPlacementEnv([s.load() for s in specs], k=cfg.agent.k, n_points=cfg.agent.n_points,
-                             lidar=cfg.lidar, snap=cfg.snap, regions=cfg.regions)
+                             lidar=cfg.lidar, snap=cfg.snap, regions=cfg.regions, action_frame=cfg.action_frame, turn=cfg.turn)
 
 
 def greedy_scores(agent, env, indices: Sequence[int], seed: int) -> list[float]:
@@ -252,7 +273,8 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     if checkpoint.is_file():
         old = read_json(out / "config.json") if (out / "config.json").is_file() else None
         if old is not None:
-            bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every", "eval_vehicles")
+            bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every",
+                           "eval_vehicles", "keep")
             old_cfg = {k: v for k, v in old.items() if k not in bookkeeping}
             new_cfg = {k: v for k, v in cfg.same_run().items() if k not in bookkeeping}
             diff = sorted(k for k in set(old_cfg) | set(new_cfg) if old_cfg.get(k) != new_cfg.get(k))
@@ -269,7 +291,8 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     if agent is None:
         agent = DDPG(cfg.agent, meta={"env": env.describe(), "train_vehicles": [v.name for v in env.vehicles],
                                       "holdout_vehicles": [s.spec for s in held_specs], "vehicles": cfg.vehicles})
-    eval_indices = list(range(min(cfg.eval_vehicles, len(env.vehicles))))
+    eval_indices = list(range(min(cfg.eval_vehicles or len(env.vehicles), len(env.vehicles))))
+    best_snapshot = out / "best.pt"
 
     from torch.utils.tensorboard import SummaryWriter
 
@@ -302,6 +325,9 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
             score = float(np.mean(greedy_scores(a, env, eval_indices, seed=cfg.agent.seed + 1)))
             a.log.setdefault("greedy", []).append([step, score])
             writer.add_scalar("reward/greedy", score, step)
+            if score > a.log.get("best", [0, -1.0])[1]:
+                a.save(best_snapshot, training=False)
+                a.log["best"] = [step, score]
         if step % cfg.checkpoint_every == 0 or step == cfg.steps:
             checkpoint_now()
         if bar is not None:
@@ -320,11 +346,18 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         if bar is not None:
             bar.stop()
         writer.close()
-    agent.save(out / "policy.pt", training=False)
+    best_step, best_score = agent.log.get("best", [agent.steps, -1.0])
+    last_score = agent.log["greedy"][-1][1] if agent.log.get("greedy") else -1.0
+    if cfg.keep == "best" and best_snapshot.is_file() and best_score > last_score:
+        kept = DDPG.load(best_snapshot)
+        kept.save(out / "policy.pt", training=False)
+    else:
+        kept, best_step = agent, agent.steps
+        agent.save(out / "policy.pt", training=False)
 
     curve = _curve(agent)
     plot_curve(curve, out / "curve.png", f"DDPG on {len(train_specs)} vehicle(s), k = {cfg.agent.k}")
-    final_train = greedy_scores(agent, env, eval_indices, seed=cfg.agent.seed + 2)
+    final_train = greedy_scores(kept, env, eval_indices, seed=cfg.agent.seed + 2)
     result = {
         "kind": "train",
         "steps": agent.steps,
@@ -336,6 +369,7 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         "curve": curve,
         "timings": {**timing, "steps_per_second": agent.steps / max(timing["wall_seconds"], 1e-9)},
         "policy": "policy.pt",
+        "policy_step": int(best_step),
         "checkpoint": "checkpoint.pt",
         "agent": agent.config.to_dict(),
         "env": env.describe(),
@@ -417,6 +451,8 @@ def policy_env(agent, vehicle: Vehicle, lidar: str | None = None):
         lidar=lidar or env_meta.get("lidar", {}).get("name", "thesis"),
         snap=env_meta.get("snap", "candidate"), regions=env_meta.get("regions", ("roof",)),
         spacing=env_meta.get("spacing", 0.05),
+        # Policies from before the option learned in the placement frame.
+        action_frame=env_meta.get("action_frame", "placement"),
     )
 
 
