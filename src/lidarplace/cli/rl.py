@@ -105,7 +105,7 @@ def place(
     policy: Annotated[str, typer.Option(help="`default` (shipped), a training run directory, or a policy file.")] = "default",
     k: KOpt = 4,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points to observe (must be the policy's; default: the policy's).")] = None,
-    refine: Annotated[bool, typer.Option("--refine", help="Polish the policy's answer with the optimizers' 1-swap local search on 5 cm mount candidates.")] = False,
+    refine: Annotated[bool, typer.Option("--refine", help="Polish the policy's answer: the optimizers' 1-swap local search on 5 cm mount candidates, then their full-score (occlusion-aware) refinement.")] = False,
     refine_method: Annotated[str, typer.Option(help="Optimizer for --refine.")] = "local",
     refine_budget: Annotated[str, typer.Option(help="Budget of --refine: evaluations, Ns seconds, or both.")] = "300000,60s",
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the one the policy was trained with).")] = None,
@@ -155,9 +155,9 @@ def _print_place(data: dict) -> None:
     con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   forward pass {data['inference_ms']:.1f} ms")
     if "refined" in data:
         r = data["refined"]
-        con.print(f"refined ({r['method']}, {r['evaluations']} cached evaluations): [bold]{r['score']:.5f}[/bold]")
-        for n, m in enumerate(r["mounts"], 1):
-            con.print(f"  {n}: {m['x']:.3f}, {m['y']:.3f}, {m['z']:.3f}")
+        con.print(mounts_table(r["mounts"], f"refined ({r['method']}, {r['evaluations']} cached and "
+                                            f"{r['full_evaluations']} full evaluations)"))
+        con.print(f"refined %LO_{data['k']} = [bold]{r['score']:.5f}[/bold]")
 
 
 @app.command()

@@ -553,13 +553,20 @@ class SearchSpace:
 
     def to_indices(self, u: np.ndarray) -> np.ndarray:
         """u : (..., k, param_dims) in [-1, 1] -> (..., k) int64, the nearest element of each sensor."""
-        joint, lo, hi, tree = self._joint
+        return self._nearest(self._from_unit(u))
+
+    def _from_unit(self, u: np.ndarray) -> np.ndarray:
+        """u : (..., param_dims) in [-1, 1] (clipped) -> the same points in joint coordinates."""
+        joint, lo, hi, _ = self._joint
         u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
         if u.shape[-1] != joint.shape[1]:
             raise InputError(f"continuous coordinates: {u.shape[-1]} per sensor given, {joint.shape[1]} expected")
-        pts = lo + (u + 1.0) / 2.0 * (hi - lo)
-        _, idx = tree.query(pts.reshape(-1, joint.shape[1]))
-        return np.asarray(idx, dtype=np.int64).reshape(u.shape[:-1])
+        return lo + (u + 1.0) / 2.0 * (hi - lo)
+
+    def _nearest(self, points: np.ndarray) -> np.ndarray:
+        """(..., d) points in joint coordinates -> (...) int64, the nearest element of each."""
+        _, idx = self._joint[3].query(points.reshape(-1, points.shape[-1]))
+        return np.asarray(idx, dtype=np.int64).reshape(points.shape[:-1])
 
     def to_unit(self, indices: np.ndarray) -> np.ndarray:
         """(..., k) elements -> (..., k, param_dims) coordinates in [-1, 1] (0 along a flat axis)."""
@@ -581,17 +588,14 @@ class SearchSpace:
         larger box (e.g. the vehicle's) reaches beyond the elements, and a point outside them snaps to
         the nearest one, on the edge of the allowed surface.
         """
-        a = np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims)
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims), -1.0, 1.0)
         spatial_dims = [0, 1] if self.chart == "xy" else [0, 1, 2]
-        if bounds is None:
-            return self.to_indices(np.concatenate([a[:, spatial_dims], a[:, 3:]], axis=1))
-        joint, lo, hi, tree = self._joint
-        b_lo, b_hi = np.asarray(bounds, dtype=np.float64)
-        spatial = (b_lo + (np.clip(a[:, :3], -1.0, 1.0) + 1.0) / 2.0 * (b_hi - b_lo))[:, spatial_dims]
-        n_sp = len(spatial_dims)
-        angles = lo[n_sp:] + (np.clip(a[:, 3:], -1.0, 1.0) + 1.0) / 2.0 * (hi[n_sp:] - lo[n_sp:])
-        _, idx = tree.query(np.concatenate([spatial, angles], axis=1))
-        return np.asarray(idx, dtype=np.int64).reshape(self.k)
+        points = self._from_unit(np.concatenate([a[:, spatial_dims], a[:, 3:]], axis=1))
+        if bounds is not None:
+            # The spatial part over the given box instead, unclipped to the elements' own bounds.
+            b_lo, b_hi = np.asarray(bounds, dtype=np.float64)
+            points[:, : len(spatial_dims)] = (b_lo + (a[:, :3] + 1.0) / 2.0 * (b_hi - b_lo))[:, spatial_dims]
+        return self._nearest(points)
 
     def mounts_from_action(self, action: np.ndarray, snap: str = "candidate", bounds: np.ndarray | None = None) -> list[Mount]:
         """Mounts for an action in [-1, 1]^(k x action_dims), e.g. a DDPG actor's output.

@@ -64,7 +64,6 @@ def refine_placement(env, mounts: Sequence[Mount], method: str = "local", budget
     if not space.feasible(start[None])[0]:
         start = space.repair(start)
     from ..optimize.greedy import Greedy
-
     from ..optimize.refine import RefineConfig, refine
 
     opt = Greedy.local_search_from(space, start, float(cache.score(start)), seed)
