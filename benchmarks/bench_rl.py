@@ -46,6 +46,11 @@ def run(report) -> None:
 
         sec = median_time(one_step, repeat=15, warmup=2)
         report(f"{label}: env reset + step (k={cfg.k}, {cfg.n_points} pts), ms", sec * 1e3, "ms")
+        space = env.search_space(0)
+        plain = median_time(lambda: space.indices_from_action(actions[0]), repeat=31, warmup=3)
+        climbed = median_time(lambda: space.indices_from_action(actions[0], climb=0.2), repeat=31, warmup=3)
+        report(f"{label}: action to mounts, snap + 0.2 m climb, ms", climbed * 1e3, "ms")
+        report(f"{label}: snap + climb / snap alone", climbed / plain, "x")
         vehicle = env.vehicles[0]
         obs = observe(vehicle, cfg.n_points, rng)
         with _torch_runtime(cfg.torch_threads):
@@ -74,7 +79,7 @@ def run(report) -> None:
     # vehicles, timed over the steps after the buffer's warm-up. An update alternates critic-only and
     # critic + actor steps (actor_delay), so single updates time badly; the loop averages them.
     names = ["vehicle.audi.a2", "vehicle.ford.ambulance", "vehicle.tesla.model3"]
-    env = LidarPlacementEnv(names, k=cfg.k, n_points=cfg.n_points, turn=0.5)
+    env = LidarPlacementEnv(names, k=cfg.k, n_points=cfg.n_points, turn=0.5, climb=0.2)  # train's defaults
     measured = 300
     trainee = DDPG(cfg.replace(learning_starts=64))
     stamps = []

@@ -68,3 +68,16 @@ def _private_cache(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("LIDARPLACE_CACHE", str(tmp_path_factory.mktemp("lidarplace-cache")))
         yield
+
+
+@pytest.fixture(scope="session")
+def step_vehicle():
+    """A 1 m high deck x in [-2, 0] and a 2 m high block x in [0, 2], both 2 m wide: a step to climb."""
+    import numpy as np
+
+    from lidarplace.vehicle import Vehicle
+
+    low, high = Vehicle.box(2.0, 2.0, 1.0), Vehicle.box(2.0, 2.0, 2.0)
+    vertices = np.vstack([low.vertices - [1.0, 0, 0], high.vertices + [1.0, 0, 0]])
+    faces = np.vstack([low.faces, high.faces + len(low.vertices)])
+    return Vehicle("step", vertices, faces)

@@ -80,6 +80,9 @@ def test_show_writes_name_png_into_a_directory_or_the_cwd(capsys, tmp_path, monk
     assert (tmp_path / "box.png").is_file()
     code, out, _ = _run(capsys, "vehicles", "show", "box", "--no-picture", "--json")
     assert code == 0 and json.loads(out)["picture"] is None
+    code, out, err = _run(capsys, "vehicles", "show", "variant:vehicle.audi.a2:3", "--spacing", "0.25", "--out", str(out_dir))
+    assert code == 0, err
+    assert (out_dir / "variant_vehicle.audi.a2_3.png").is_file()  # no colons in file names
 
 
 def test_show_a_mesh_with_import_options(capsys, tmp_path):

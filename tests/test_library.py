@@ -200,3 +200,56 @@ def test_a_library_vehicle_plugs_into_evaluate():
     # By name too, the same answer.
     again = evaluate("vehicle.audi.etron", mounts)
     assert again.score == pytest.approx(result.score)
+
+
+# --- random variants ---------------------------------------------------------------------------
+
+VARIANTS = library.variant_names(CARS, 34, seed=0)
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_variant_is_a_clean_centred_vehicle_near_its_blueprint(name):
+    v = library.get(name)
+    base, seed = library.parse_variant(name)
+    bp = library.info(base)
+    assert v.name == name and v.meta["variant_of"] == base and v.meta["variant_seed"] == seed
+    size = v.size
+    big = bp["class"] in ("truck", "van", "bus")
+    assert 0.8 * bp["length"] - 1e-6 <= size[0] <= (1.5 if big else 1.2) * bp["length"] + 1e-6 and size[0] <= 13.0 + 1e-6
+    assert 0.9 * bp["width"] - 1e-6 <= size[1] <= min(1.25 * bp["width"], 3.6) + 1e-6
+    assert min(0.85 * bp["height"], 3.9) - 1e-6 <= size[2] <= min(1.2 * bp["height"], 3.9) + 1e-6
+    np.testing.assert_allclose(v.bounds[0] + v.bounds[1], [0.0, 0.0, size[2]], atol=1e-9)  # centred, on the ground
+    mesh = v.to_trimesh()
+    assert np.isfinite(v.vertices).all() and mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+
+
+def test_variants_are_reproducible_and_differ_from_each_other():
+    name = library.variant_name("vehicle.ford.ambulance", 7)
+    first = library.get(name)
+    library.get.cache_clear()
+    library.variant.cache_clear()
+    second = load_vehicle(name)
+    assert first is not second and first.key == second.key
+    keys = {library.get(library.variant_name("vehicle.ford.ambulance", s)).key for s in range(8)}
+    assert len(keys) == 8 and library.get("vehicle.ford.ambulance").key not in keys
+    fittings = {library.get(n).meta.get("roof_fitting") for n in VARIANTS}
+    assert {"ladder", "rack", None} <= fittings  # fittings come and go
+
+
+@pytest.mark.parametrize("name, message", [
+    ("variant:vehicle.audi.a3:1", "unknown library vehicle"),
+    ("variant:vehicle.audi.tt:one", "variant:BLUEPRINT:SEED"),
+    ("variant:vehicle.audi.tt", "variant:BLUEPRINT:SEED"),
+    ("variant:vehicle.audi.tt:-1", "variant:BLUEPRINT:SEED"),
+])
+def test_bad_variant_names_raise_input_error(name, message):
+    with pytest.raises(InputError, match=message):
+        load_vehicle(name)
+
+
+def test_variant_names_cycle_through_their_bases():
+    names = library.variant_names(["box", "vehicle.audi.tt", "vehicle.ford.ambulance"], 5, seed=2)
+    assert [library.parse_variant(n)[0] for n in names] == ["vehicle.audi.tt", "vehicle.ford.ambulance"] * 2 + ["vehicle.audi.tt"]
+    assert len(set(names)) == 5 and library.parse_variant(names[0])[1] == 200_000
+    with pytest.raises(InputError, match="at least one library blueprint"):
+        library.variant_names(["box"], 1, seed=0)

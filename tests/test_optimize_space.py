@@ -146,6 +146,22 @@ def test_action_in_a_larger_box_snaps_to_the_edge(roof):
     assert (s.x, s.y, s.z) == pytest.approx((0.75, 0.5, 1.835))
 
 
+def test_climb_moves_a_sensor_at_the_foot_of_a_step_onto_it(step_vehicle):
+    space = SearchSpace(step_vehicle, SpaceConfig(k=3, spacing=0.05, regions=("roof", "bonnet", "boot")))
+    assert space.chart == "xy"
+    near_x = space.bounds[0, 0], space.bounds[1, 0]
+    to_unit = lambda x: 2 * (x - near_x[0]) / (near_x[1] - near_x[0]) - 1  # noqa: E731
+    action = np.array([[to_unit(-0.12), 0.5, 0], [to_unit(-0.5), 0.5, 0], [to_unit(1.0), -0.5, 0]])
+    plain = space.mounts_from_action(action)
+    assert [round(m.z, 3) for m in plain] == [1.035, 1.035, 2.035]  # the foot of the step, the deck, the block
+    climbed = space.mounts_from_action(action, climb=0.2)
+    assert climbed[0].z == pytest.approx(2.035) and 0.0 <= climbed[0].x <= 0.08  # onto the block's edge
+    assert climbed[0].y == pytest.approx(plain[0].y)
+    assert climbed[1:] == plain[1:]  # 0.5 m from the step, and on top already: unchanged
+    assert space.mounts_from_action(action, climb=0.5)[1].z == pytest.approx(2.035)
+    assert list(space.climb(np.arange(3), 0.0)) == [0, 1, 2]
+
+
 def test_all_regions_use_three_dimensional_chart(box):
     space = SearchSpace(box, SpaceConfig(k=2, spacing=0.25, regions=None))
     assert space.chart == "xyz" and space.param_dims == 3 and space.action_dims == 3

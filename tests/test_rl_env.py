@@ -117,3 +117,16 @@ def test_vehicle_choice_and_bad_input():
         LidarPlacementEnv(["box"], k=0)
     with pytest.raises(InputError):
         LidarPlacementEnv(["box"], snap="magnet")
+
+
+def test_climb_lifts_an_action_at_the_foot_of_a_step(step_vehicle):
+    kwargs = dict(k=1, n_points=32, regions=("roof", "bonnet", "boot"))
+    plain = LidarPlacementEnv([step_vehicle], **kwargs)
+    climbing = LidarPlacementEnv([step_vehicle], climb=0.2, **kwargs)
+    lo, hi = plain.search_space(0).bounds[:, 0]
+    action = np.array([[2 * (-0.1 - lo) / (hi - lo) - 1, 0.0, 0.0]])  # 10 cm in front of the 2 m block
+    assert plain.mounts(0, action)[0].z == pytest.approx(1.035)
+    assert climbing.mounts(0, action)[0].z == pytest.approx(2.035)
+    assert climbing.describe()["climb"] == 0.2
+    with pytest.raises(InputError, match="climb"):
+        LidarPlacementEnv([step_vehicle], climb=-0.1, **kwargs)

@@ -36,6 +36,19 @@ def test_place_json_and_run_files(run_dir, tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["mounts"] == data["mounts"]
 
 
+def test_place_climbs_with_the_policy_radius_or_the_given_one(run_dir, capsys):
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["climb"] == 0.2  # train's default
+    capsys.readouterr()
+    assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["climb"] == 0.2
+    assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--climb", "0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["climb"] == 0.0
+    assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--climb", "-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "climb" in err and len(err.splitlines()) == 1
+
+
 def test_refine_never_loses(run_dir, capsys):
     capsys.readouterr()
     assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--refine", "--refine-budget", "3000", "--json"]) == 0

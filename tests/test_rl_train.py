@@ -41,9 +41,10 @@ def test_tiny_run_writes_everything(tmp_path):
 
 
 def _train_k1(out, *extra):
-    # one sensor (no self-hiding) and a fast actor: the greedy score moves from one evaluation to the next
+    # one sensor (no self-hiding) and a fast actor: the greedy score moves from one evaluation to the
+    # next (with plain snapping this run's best is not its last, the case the test needs)
     return main(["train", "--vehicles", "box,vehicle.audi.a2", "--holdout", "0", "--k", "1", "--steps", "24",
-                 "--out", str(out), *TINY, "--set", "actor_lr=0.01", *extra])
+                 "--climb", "0", "--out", str(out), *TINY, "--set", "actor_lr=0.01", *extra])
 
 
 def test_policy_is_the_best_scoring_snapshot_or_the_last(tmp_path):
@@ -86,6 +87,9 @@ def test_resume_with_other_settings_is_refused(tmp_path, capsys):
     (["--set", "nonsense=1"], "nonsense"),
     (["--steps", "0"], "steps"),
     (["--keep", "median"], "keep"),
+    (["--augment", "-1"], "augment"),
+    (["--climb", "-1"], "climb"),
+    (["--augment", "1"], "--augment varies library blueprints"),
     (["--action-frame", "roof"], "action-frame"),
     (["--action-frame", "placement", "--set", "actor=pointer"], "action-frame vehicle"),
 ])
@@ -122,3 +126,25 @@ def test_vehicle_sets_and_the_seeded_split(tmp_path):
         resolve_vehicles(str(tmp_path))  # a directory without meshes
     with pytest.raises(InputError):
         parse_fraction("one third")
+
+
+def test_augment_adds_variants_of_the_training_blueprints_only(tmp_path):
+    from lidarplace import library
+    from lidarplace.rl.train import augment_specs
+
+    train, held = split_holdout(resolve_vehicles("library"), 1 / 3, seed=0)
+    variants = augment_specs(train, 46, seed=0)
+    bases = {library.parse_variant(s.spec)[0] for s in variants}
+    assert len(variants) == 46 and bases == {s.spec for s in train}  # every training blueprint, twice
+    assert not bases & {s.spec for s in held}
+    assert augment_specs(train, 0, seed=0) == [] and augment_specs(train, 46, seed=0) == variants
+    assert augment_specs(train, 46, seed=1) != variants
+    with pytest.raises(InputError, match="--augment"):
+        augment_specs([VehicleSpec("box")], 1, seed=0)
+    out = tmp_path / "aug"
+    assert main(["train", "--vehicles", "vehicle.audi.a2", "--holdout", "0", "--augment", "2", "--k", "2",
+                 "--steps", "6", "--out", str(out), *TINY]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["train_vehicles"][0] == "vehicle.audi.a2" and len(result["train_vehicles"]) == 3
+    assert all(library.parse_variant(n)[0] == "vehicle.audi.a2" for n in result["train_vehicles"][1:])
+    assert json.loads((out / "config.json").read_text())["augment"] == 2

@@ -14,7 +14,9 @@ from its class and model, at exactly the listed length, width and height:
 
 Each part is a closed, outward-oriented triangle mesh; parts are concatenated, not unioned (ray
 casting needs no union). A vehicle is a few thousand triangles and builds in a few milliseconds.
-Nothing is random. Frame: x forward, y left, z up, metres, ground at z = 0, centred in x and y.
+Nothing is random, except in :func:`variant`: a seeded random variant of a blueprint (other size,
+roof and fitting), named ``variant:BLUEPRINT:SEED``, for training a placement policy on more shapes
+than the 34 blueprints. Frame: x forward, y left, z up, metres, ground at z = 0, centred in x and y.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import difflib
 import functools
 import logging
 import math
+import zlib
 from dataclasses import dataclass, replace
 from importlib import resources
 from types import MappingProxyType
@@ -153,6 +156,8 @@ class RoofFitting:
     """Fraction of the host roof's width."""
     height: float
     """Fraction of the vehicle height."""
+    offset: float = 0.0
+    """Shift of its centre towards the nose, fraction of the host roof's length."""
 
 
 @dataclass(frozen=True)
@@ -746,7 +751,8 @@ def _build(bp: Blueprint, style: BodyStyle) -> Vehicle:
         p = placed[host]
         xr, xf = p.rear[1] + p.edge, p.front[1] - p.edge
         length = fitting.length * (xf - xr)
-        xc = (xr + xf) / 2
+        xc = (xr + xf) / 2 + fitting.offset * (xf - xr)
+        xc = float(np.clip(xc, xr + length / 2, xf - length / 2))
         half = fitting.width * (p.half_width[1] - p.edge)
         parts.append(_box((xc - length / 2, -half, p.top - 0.01), (xc + length / 2, half, H)))
 
@@ -799,11 +805,117 @@ def get(name: str) -> Vehicle:
     """A library vehicle by name: ``box`` (:meth:`Vehicle.box`) or a blueprint id such as
     ``vehicle.audi.etron``. Cached in process (vehicles are immutable); ``get.cache_clear()`` empties it.
 
-    Raises InputError for a name not in :func:`names`.
+    A variant name ``variant:BLUEPRINT:SEED`` gives :func:`variant` (BLUEPRINT, SEED).
+
+    Raises InputError for a name not in :func:`names` and not a variant of one.
     """
     if name == BOX:
         return Vehicle.box()
+    if is_variant(name):
+        return variant(*parse_variant(name))
     bp = _blueprint(name)
     vehicle = _build(bp, body_style(name))
     log.debug("built %r", vehicle)
     return vehicle
+
+
+# --- random variants (training data for a placement policy) ------------------------------------
+
+VARIANT_PREFIX = "variant:"
+"""Names ``variant:BLUEPRINT:SEED`` stand for :func:`variant` (BLUEPRINT, SEED)."""
+VARIANT_FITTINGS = ("lightbar", "sign", "ladder", "rack")
+"""Roof fittings a variant may get (all boxes; the kind is only a label)."""
+
+
+def is_variant(name: str) -> bool:
+    """Whether ``name`` is spelled as a variant, ``variant:BLUEPRINT:SEED``."""
+    return isinstance(name, str) and name.startswith(VARIANT_PREFIX)
+
+
+def variant_name(base: str, seed: int) -> str:
+    """The library name of :func:`variant` (base, seed)."""
+    return f"{VARIANT_PREFIX}{base}:{int(seed)}"
+
+
+def parse_variant(name: str) -> tuple[str, int]:
+    """``variant:BLUEPRINT:SEED`` -> (BLUEPRINT, SEED); InputError naming what is wrong."""
+    base, _, seed = name[len(VARIANT_PREFIX):].rpartition(":")
+    if not base or not seed.isdigit():
+        raise InputError(f"vehicle {name!r}: a variant is named variant:BLUEPRINT:SEED (SEED a whole number >= 0)")
+    _blueprint(base)  # names an unknown blueprint with the usual hint
+    return base, int(seed)
+
+
+def _jitter_pair(pair: tuple[float, float], rng: np.random.Generator, amount: float) -> tuple[float, float]:
+    a, b = (float(v + rng.uniform(-amount, amount)) for v in pair)
+    return (a, b) if a <= b else (b, a)
+
+
+def _vary_block(block: Block, rng: np.random.Generator, host: bool) -> Block:
+    """The block with its roof moved, narrowed or widened, and (unless it is the highest) its height changed."""
+    bottom = _jitter_pair(block.bottom, rng, 0.03)
+    bottom = (max(0.0, bottom[0]), min(1.0, bottom[1]))
+    top = _jitter_pair(block.top, rng, 0.04)
+    top = (float(np.clip(top[0], bottom[0], bottom[1] - 0.1)), float(np.clip(top[1], bottom[0] + 0.1, bottom[1])))
+    if top[1] - top[0] < 0.08:
+        top = block.top if block.top[0] >= bottom[0] and block.top[1] <= bottom[1] else bottom
+    width_top = float(np.clip(block.width_top + rng.uniform(-0.12, 0.08), 0.55, block.width_bottom))
+    top_h = block.top_h if host else float(np.clip(block.top_h * rng.uniform(0.85, 1.08), 0.5, 0.98))
+    return replace(block, bottom=bottom, top=top, width_top=width_top, top_h=top_h)
+
+
+def _vary(bp: Blueprint, style: BodyStyle, rng: np.random.Generator) -> tuple[Blueprint, BodyStyle]:
+    """A random blueprint and style near ``bp`` and ``style``: size, roof shape and roof fitting."""
+    big = bp.vehicle_class in ("truck", "van", "bus")
+    length = float(np.clip(bp.length * rng.uniform(0.8, 1.5 if big else 1.2), 2.4, 13.0))
+    width = float(np.clip(bp.width * rng.uniform(0.9, 1.25), 1.4, 3.6))
+    height = float(np.clip(bp.height * rng.uniform(0.85, 1.2), 1.0, 3.9))
+    host = max(range(len(style.blocks)), key=lambda i: style.blocks[i].top_h)
+    blocks = tuple(_vary_block(b, rng, i == host) for i, b in enumerate(style.blocks))
+    fitting = style.fitting
+    draw = rng.uniform()
+    if draw < 0.4:
+        fitting = RoofFitting(
+            kind=str(rng.choice(VARIANT_FITTINGS)), length=float(rng.uniform(0.15, 0.97)),
+            width=float(rng.uniform(0.2, 0.95)), height=float(rng.uniform(0.02, 0.16)),
+            offset=float(rng.uniform(-0.3, 0.3)),
+        )
+    elif draw < 0.55:
+        fitting = None
+    new_bp = replace(bp, length=round(length, 3), width=round(width, 3), height=round(height, 3), wheelbase=None)
+    return new_bp, replace(style, blocks=blocks, fitting=fitting, wheelbase_ratio=float(np.clip(
+        style.wheelbase_ratio * rng.uniform(0.9, 1.08), 0.45, 0.75)))
+
+
+@functools.lru_cache(maxsize=512)
+def variant(base: str, seed: int) -> Vehicle:
+    """A seeded random variant of library blueprint ``base``: its body style with another size
+    (length x 0.8-1.2 for cars, up to x 1.5 for trucks, vans and the bus; width x 0.9-1.25; height
+    x 0.85-1.2, at most 3.9 m), roof blocks moved, narrowed and raised or lowered, and a roof
+    fitting added (40%: a box of random length, width, height and position), taken away (15%) or
+    kept. Named ``variant:BASE:SEED``; the same (base, seed) gives the same vehicle everywhere.
+    Training a policy on variants shows it many more roofs than the 34 blueprints have.
+    """
+    bp = _blueprint(base)
+    style = body_style(base)
+    rng = np.random.default_rng([int(seed), zlib.crc32(base.encode())])
+    for _ in range(20):  # a draw whose parts do not fit (no room for wheels) is drawn again
+        new_bp, new_style = _vary(bp, style, rng)
+        try:
+            vehicle = _build(new_bp, new_style)
+        except RuntimeError:
+            continue
+        name = variant_name(base, seed)
+        meta = {**vehicle.meta, "variant_of": base, "variant_seed": int(seed), "body_style": new_style.name,
+                "source": "lidarplace.library.variant (procedural, random)"}
+        return Vehicle(name, vehicle.vertices, vehicle.faces, source="library", meta=meta)
+    raise RuntimeError(f"{base}: no buildable variant in 20 draws from seed {seed}")
+
+
+def variant_names(bases: "list[str] | tuple[str, ...]", count: int, seed: int) -> list[str]:
+    """``count`` variant names cycling through ``bases`` (library blueprints), seeds from ``seed``:
+    variant i is of ``bases[i % len(bases)]`` with seed ``seed * 100_000 + i``."""
+    bases = [b for b in bases if b != BOX]
+    if count > 0 and not bases:
+        raise InputError("variants need at least one library blueprint to vary (the box has no variants)")
+    return [variant_name(bases[i % len(bases)], int(seed) * 100_000 + i) for i in range(int(count))]

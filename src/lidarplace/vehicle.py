@@ -120,7 +120,7 @@ def load_vehicle(spec: "str | Path | Vehicle", **import_options) -> Vehicle:
     except ImportError:  # the library module is optional until it lands
         library = None
     names = library.names() if library is not None else ["box"]
-    if text in names or text == "box":
+    if text in names or text == "box" or (library is not None and library.is_variant(text)):
         given = {k: v for k, v in import_options.items() if v is not None}
         if given:
             logging.getLogger(__name__).warning(

@@ -20,6 +20,7 @@ def train(
     out: Annotated[Path, typer.Option("--out", "-o", help="Run directory (checkpoints, TensorBoard logs, curve, result.json); an existing run resumes.")],
     vehicles: Annotated[str, typer.Option(help="Training vehicles: `library`, a directory of meshes, or NAME,NAME,...")] = "library",
     holdout: Annotated[str, typer.Option(help="Fraction of the vehicles held out of training, e.g. 1/3 (seeded split).")] = "1/3",
+    augment: Annotated[int, typer.Option(help="Random variants of the training library blueprints added to training (other sizes, roofs, roof fittings; never held out).")] = 0,
     k: KOpt = 4,
     steps: Annotated[int, typer.Option(help="Environment steps (placements) in all.")] = 10_000,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points observed per vehicle (default: the agent config's).")] = None,
@@ -29,6 +30,7 @@ def train(
     region: Annotated[Optional[list[str]], typer.Option("--region", help="Surface region sensors may go (roof, bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all); repeatable. Default: roof.")] = None,
     action_frame: Annotated[str, typer.Option(help="Box the action spans: placement (the allowed surface's bounding box) or vehicle (its own, the observed points' frame).")] = "placement",
     turn: Annotated[float, typer.Option(help="Probability that an episode shows the vehicle turned 180 degrees (front to back).")] = 0.5,
+    climb: Annotated[float, typer.Option(help="Metres: a sensor snapped to the foot of a higher roof part within this radius moves onto it (0: plain snapping).")] = 0.2,
     checkpoint_every: Annotated[int, typer.Option(help="Steps between checkpoints.")] = 500,
     eval_every: Annotated[int, typer.Option(help="Steps between greedy-policy scorings on the training vehicles (the curve, and --keep best) (0: only at the end).")] = 500,
     keep: Annotated[str, typer.Option(help="policy.pt holds the best-scoring greedy policy of those scorings (best) or the last weights (last).")] = "best",
@@ -49,8 +51,8 @@ def train(
         changes["n_points"] = points
     agent = DDPGConfig().replace(**changes)
     regions = ("roof",) if not region else (None if "all" in region else tuple(region))
-    cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), steps=steps, lidar=lidar, snap=snap,
-                      regions=regions, action_frame=action_frame, turn=turn, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep)
+    cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, steps=steps, lidar=lidar, snap=snap,
+                      regions=regions, action_frame=action_frame, turn=turn, climb=climb, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep)
     result = run_train(out, cfg, progress=not no_progress)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
@@ -109,6 +111,7 @@ def place(
     refine_method: Annotated[str, typer.Option(help="Optimizer for --refine.")] = "local",
     refine_budget: Annotated[str, typer.Option(help="Budget of --refine: evaluations, Ns seconds, or both.")] = "300000,60s",
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the one the policy was trained with).")] = None,
+    climb: Annotated[Optional[float], typer.Option(help="Metres: climb radius of the snap (default: the policy's own; 0: plain snapping).")] = None,
     scale: ScaleOpt = None,
     units: UnitsOpt = None,
     up: UpOpt = None,
@@ -125,11 +128,12 @@ def place(
     path = policy_path(policy)
     agent = load_policy(policy, k=k, n_points=points)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
-    placed = run_place(agent, veh, seed=seed, lidar=lidar)
+    placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
     data = {
         "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
         "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
         "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
+        "climb": placed["env"].climb,
     }
     if refine:
         from ..rl.refine import refine_placement
@@ -139,7 +143,7 @@ def place(
     if out is not None:
         config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
                   "points": points, "refine": refine, "refine_method": refine_method, "refine_budget": refine_budget,
-                  "lidar": lidar, "import": import_options(scale, units, up, forward), "seed": seed}
+                  "lidar": lidar, "climb": climb, "import": import_options(scale, units, up, forward), "seed": seed}
         record = vehicle_record(veh, import_options(scale, units, up, forward))
         write_run(out, config, {"kind": "place", **data, "vehicle": record,
                                 "evaluation": placed["evaluation"].to_dict()})

@@ -39,7 +39,7 @@ def list_command(json_out: JsonOpt = False, seed: SeedOpt = 0) -> None:
 
 @vehicles_app.command("show")
 def show(
-    name: Annotated[str, typer.Argument(help="Library name (see `lidarplace vehicles`), `box`, or a mesh file.")],
+    name: Annotated[str, typer.Argument(help="Library name (see `lidarplace vehicles`), `box`, a random variant variant:NAME:SEED, or a mesh file.")],
     out: PictureOpt = None,
     no_picture: Annotated[bool, typer.Option("--no-picture", help="Do not write the picture.")] = False,
     spacing: SpacingOpt = 0.1,
@@ -99,7 +99,10 @@ def _list(json_out: bool) -> None:
     for r in rows:
         table.add_row(r["name"], r.get("class") or "", r.get("body_style") or "",
                       f"{r['length']:.3f} x {r['width']:.3f} x {r['height']:.3f}")
-    console().print(table)
+    con = console()
+    con.print(table)
+    con.print("variant:NAME:SEED names a seeded random variant of NAME (other size, roof and roof fitting), "
+              "e.g. variant:vehicle.ford.ambulance:3; `lidarplace train --augment N` trains on N of them.")
 
 
 def describe(vehicle, spacing: float = 0.1) -> dict:
@@ -131,7 +134,7 @@ def describe(vehicle, spacing: float = 0.1) -> dict:
 
 
 def _picture_path(out: Path | None, name: str) -> Path:
-    stem = Path(name).name or "vehicle"
+    stem = (Path(name).name or "vehicle").replace(":", "_")  # variant:BASE:SEED; colons are not portable in file names
     if out is None:
         return Path.cwd() / f"{stem}.png"
     if out.is_dir() or str(out).endswith(("/", "\\")):

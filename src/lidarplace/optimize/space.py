@@ -42,6 +42,11 @@ PLACEMENTS = ("surface", "free")
 TOP_REGIONS = ("roof", "bonnet", "boot")
 """Regions that face up: their top view is a chart of the surface."""
 
+CLIMB_STEP = 0.05
+"""Metres: a rise within the climb radius counts as a step to climb when it is higher than this."""
+CLIMB_TIE = 0.02
+"""Metres: elements this close to the top of a step count as on top (the nearest of them is taken)."""
+
 _SEPARATION_TOL = 1e-6
 """Metres: two sensors exactly one separation apart are allowed (grid points 2 steps apart)."""
 
@@ -580,13 +585,15 @@ class SearchSpace:
         """Numbers per sensor in an action of :meth:`mounts_from_action`: x, y, z then the free angles."""
         return 3 + len(self.free_angles)
 
-    def indices_from_action(self, action: np.ndarray, bounds: np.ndarray | None = None) -> np.ndarray:
+    def indices_from_action(self, action: np.ndarray, bounds: np.ndarray | None = None, climb: float = 0.0) -> np.ndarray:
         """action : (k, action_dims) in [-1, 1] (x, y, z over ``bounds``, then free angles)
         -> (k,) int64 nearest elements (z is ignored on a top-view chart).
 
         bounds : (2, 3) metres, the box the action's x, y, z span; default the placement bounds. A
         larger box (e.g. the vehicle's) reaches beyond the elements, and a point outside them snaps to
         the nearest one, on the edge of the allowed surface.
+        climb : metres; > 0 then :meth:`climb` (top-view charts only, where the nearest element in
+        plan view can be at the foot of a step).
         """
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims), -1.0, 1.0)
         spatial_dims = [0, 1] if self.chart == "xy" else [0, 1, 2]
@@ -595,9 +602,37 @@ class SearchSpace:
             # The spatial part over the given box instead, unclipped to the elements' own bounds.
             b_lo, b_hi = np.asarray(bounds, dtype=np.float64)
             points[:, : len(spatial_dims)] = (b_lo + (a[:, :3] + 1.0) / 2.0 * (b_hi - b_lo))[:, spatial_dims]
-        return self._nearest(points)
+        indices = self._nearest(points)
+        return self.climb(indices, climb) if climb > 0 and self.chart == "xy" else indices
 
-    def mounts_from_action(self, action: np.ndarray, snap: str = "candidate", bounds: np.ndarray | None = None) -> list[Mount]:
+    @cached_property
+    def _plan_tree(self):
+        from scipy.spatial import cKDTree
+
+        return cKDTree(self.site_points[:, :2])
+
+    def climb(self, indices: np.ndarray, radius: float, step: float = CLIMB_STEP) -> np.ndarray:
+        """(k,) elements -> (k,) elements, each moved up a step it stands at the foot of.
+
+        Where the surface within ``radius`` (metres, plan view) of an element's surface point rises
+        more than ``step`` above it, the element moves onto the top of that rise (to the nearest
+        element within ``CLIMB_TIE`` of the highest point there, same orientation). A sensor just off
+        the edge of a higher roof has that roof in its view; on it, it sees past the edge. Pure
+        geometry, no evaluation: part of snapping an action, not an optimizer.
+        """
+        out = np.asarray(indices, dtype=np.int64).copy()
+        pts, orient = self.site_points, self.element_orientation
+        for j, e in enumerate(out):
+            near = np.asarray(self._plan_tree.query_ball_point(pts[e, :2], radius), dtype=np.int64)
+            near = near[np.all(orient[near] == orient[e], axis=1)]
+            top = pts[near, 2].max()
+            if top > pts[e, 2] + step:
+                high = near[pts[near, 2] >= top - CLIMB_TIE]
+                out[j] = high[np.argmin(np.linalg.norm(pts[high, :2] - pts[e, :2], axis=1))]
+        return out
+
+    def mounts_from_action(self, action: np.ndarray, snap: str = "candidate", bounds: np.ndarray | None = None,
+                           climb: float = 0.0) -> list[Mount]:
         """Mounts for an action in [-1, 1]^(k x action_dims), e.g. a DDPG actor's output.
 
         The action's x, y, z are scaled to ``bounds`` (default the placement bounds), then either
@@ -605,10 +640,11 @@ class SearchSpace:
         constraints, scoreable by the cache) or projected onto the vehicle surface with
         :func:`lidarplace.surface.snap_to_surface` and lifted along the normal (``snap="surface"``:
         continuous, any region). Free angles follow the spatial coordinates, scaled to their bounds.
+        climb : metres, with candidate snapping: :meth:`climb` any step within this radius (0: none).
         """
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, self.action_dims), -1.0, 1.0)
         if snap == "candidate":
-            return self.mounts(self.indices_from_action(a, bounds))
+            return self.mounts(self.indices_from_action(a, bounds, climb))
         if snap != "surface":
             raise InputError(f"unknown snap {snap!r}: candidate or surface")
         lo, hi = self.bounds if bounds is None else np.asarray(bounds, dtype=np.float64)

@@ -29,7 +29,10 @@ class DDPGConfig:
     """Surface points observed per vehicle. Ours 256: the per-point MLP over a batch is most of an
     update's cost on the CPU (batch 64: about 21 ms at 256 points, 50 ms at 512, 150 ms at 1024 on 2
     cores), and 256 area-uniform points (one per ~0.1 m^2 of a car) still outline roof, bonnet and boot;
-    original 6000."""
+    original 6000. Measured with 1,024 (2/3 of the library, 12,000 steps, 114 ms a step against 41):
+    the held-out vehicles at 96.8% of the optimizers' best against 98.0% with 256. The fire truck's
+    optimum sits on two 10 cm ladder rails that 256 points sample about 6 times (1,024: 22); it
+    stayed at 89-90% either way."""
 
     # --- networks ---------------------------------------------------------------------------
     network: str = "pointnet"

@@ -26,6 +26,7 @@
     ``spacing`` = 5 cm the optimizers use (every region but the underside), each already lifted off
     the surface along its normal so the sensor body just touches it. The original's snap onto the
     surface, at 5 cm resolution; a k-d tree lookup (0.1-0.3 ms) on arrays the env keeps per vehicle.
+    With ``climb`` > 0 the snapped candidate then climbs any step within that radius (see below).
   - ``snap="surface"``: the exact nearest point of the outer surface (:func:`lidarplace.surface.snap_to_surface`),
     lifted the same way: continuous, but its per-vehicle search index is large and cached for a few
     vehicles only, so it suits training on few vehicles.
@@ -94,6 +95,9 @@ class LidarPlacementEnv(gymnasium.Env):
     the turned points and its action is turned back before it is placed (exact, as a centred
     vehicle's placement bounds turn into their own negative in x and y), so the placement and its
     reward are those on the real vehicle. Real meshes come with an unknown forward sign.
+    climb : metres; with candidate snapping on a top-view chart (the roof), a sensor snapped to the
+    foot of a step moves onto the step when the surface within this radius rises more than 5 cm
+    (:meth:`lidarplace.optimize.space.SearchSpace.climb`); 0 (default) snaps plainly.
     regions : surface regions allowed (default the roof, as the optimizers' search space; None: all
     of them); spacing : mount-candidate grid, metres (with ``surface`` snapping it only sets the
     placement bounds).
@@ -116,6 +120,7 @@ class LidarPlacementEnv(gymnasium.Env):
         backend: str = "auto",
         action_frame: str = "placement",
         turn: float = 0.0,
+        climb: float = 0.0,
     ):
         super().__init__()
         if isinstance(vehicles, (str, Path, Vehicle)):
@@ -135,6 +140,9 @@ class LidarPlacementEnv(gymnasium.Env):
         if not 0.0 <= float(turn) <= 1.0:
             raise InputError(f"turn is a probability in [0, 1], got {turn}")
         self.turn = float(turn)
+        if not 0.0 <= float(climb) < 5.0:
+            raise InputError(f"climb is a radius in metres in [0, 5), got {climb}")
+        self.climb = float(climb)
         for v in self.vehicles:
             if np.abs(v.bounds).max() >= OBS_LIMIT:
                 raise InputError(f"{v.name}: larger than the observation space's +-{OBS_LIMIT:g} m")
@@ -181,7 +189,7 @@ class LidarPlacementEnv(gymnasium.Env):
         """The k mounts an action (k, 3) in [-1, 1] stands for on vehicle ``index``."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, 3), -1.0, 1.0)
         bounds = self.vehicles[index].bounds if self.action_frame == "vehicle" else None
-        return self.search_space(index).mounts_from_action(a, snap=self.snap, bounds=bounds)
+        return self.search_space(index).mounts_from_action(a, snap=self.snap, bounds=bounds, climb=self.climb)
 
     def vehicle_index(self, which) -> int:
         """Index of a vehicle given by index or name."""
@@ -230,6 +238,6 @@ class LidarPlacementEnv(gymnasium.Env):
     def describe(self) -> dict:
         """What a run records of its environment."""
         return {"id": ENV_ID, "vehicles": [v.name for v in self.vehicles], "k": self.k, "n_points": self.n_points,
-                "lidar": self.lidar.to_dict(), "snap": self.snap, "action_frame": self.action_frame, "turn": self.turn, "regions": None if self.regions is None else list(self.regions),
+                "lidar": self.lidar.to_dict(), "snap": self.snap, "action_frame": self.action_frame, "turn": self.turn, "climb": self.climb, "regions": None if self.regions is None else list(self.regions),
                 "spacing": self.spacing, "cylinder": self.cylinder.to_dict(), "metric": self.metric.to_dict(),
                 "occlude_bodies": self.occlude_bodies}

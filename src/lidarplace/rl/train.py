@@ -134,6 +134,20 @@ def split_holdout(specs: Sequence[VehicleSpec], fraction: float, seed: int) -> t
     return [s for i, s in enumerate(specs) if i not in held], [s for i, s in enumerate(specs) if i in held]
 
 
+def augment_specs(train_specs: Sequence[VehicleSpec], count: int, seed: int) -> list[VehicleSpec]:
+    """``count`` random variants of the library blueprints among ``train_specs`` (none of a held-out
+    vehicle, so the held-out ones stay unseen), cycling through them, seeded by ``seed``."""
+    if count <= 0:
+        return []
+    from .. import library
+
+    bases = [s.spec for s in train_specs if s.spec in library.names() and s.spec != library.BOX]
+    if not bases:
+        raise InputError("--augment varies library blueprints: the training vehicles hold none "
+                         "(add `library` or blueprint names to --vehicles)")
+    return [VehicleSpec(name) for name in library.variant_names(bases, count, seed)]
+
+
 # --- the run -------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -144,6 +158,12 @@ class TrainConfig:
     """What --vehicles said: library, a directory, or NAME,... ."""
     holdout: float = 1 / 3
     """Fraction of the vehicles held out of training (seeded split)."""
+    augment: int = 0
+    """Random variants (:func:`lidarplace.library.variant`) of the training set's library blueprints
+    added to the training vehicles after the split, seeded by the run's seed; never held out.
+    Measured (2/3 of the library + 200 variants, 16,000 steps, plain snapping): the 21 held-out
+    vehicles at 95.8% of the optimizers' best against 96.3% without, the ambulance 85.1% against
+    92.6%, so 0 by default."""
     steps: int = 10_000
     """Environment steps (one placement each) in all."""
     lidar: str = "thesis"
@@ -155,6 +175,12 @@ class TrainConfig:
     turn: float = 0.5
     """Probability that an episode shows the vehicle turned 180 degrees about z (see env.py): a
     policy that has seen both ways round places on a mesh whose front is at -x as well."""
+    climb: float = 0.2
+    """Metres: a sensor snapped to the foot of a step within this radius moves onto it (see env.py;
+    0: plain snapping, as the original). Measured (2/3 of the library, 12,000 steps): the 21
+    held-out vehicles at 98.0% of the optimizers' best against 96.3% with plain snapping, the
+    ambulance 98.5% against 92.6%; 0.3 m gives the same mean and moves the fire truck's sensors
+    off its ladder (87.2%)."""
     action_frame: str = "placement"
     """The box the action's [-1, 1] spans: placement (the allowed surface's) or vehicle (its bounding box, the points' frame); see env.py."""
     agent: DDPGConfig = field(default_factory=DDPGConfig)
@@ -172,6 +198,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.steps < 1:
             raise InputError(f"--steps must be at least 1, got {self.steps}")
+        if self.augment < 0:
+            raise InputError(f"--augment must be at least 0, got {self.augment}")
         if self.action_frame not in ("vehicle", "placement"):
             raise InputError(f"--action-frame must be vehicle or placement, got {self.action_frame!r}")
         if self.checkpoint_every < 1 or self.eval_every < 0 or self.eval_vehicles < 0:
@@ -179,15 +207,17 @@ class TrainConfig:
         if self.action_frame != "vehicle" and (self.agent.actor == "pointer" or self.agent.critic_near_points > 0):
             raise InputError("the pointer actor and a critic that reads the points near each sensor place "
                              "sensors in the points' frame: they need --action-frame vehicle")
+        if not 0.0 <= self.climb < 5.0:
+            raise InputError(f"--climb is a radius in metres in [0, 5), got {self.climb}")
         if not 0.0 <= self.turn <= 1.0:
             raise InputError(f"--turn is a probability in [0, 1], got {self.turn}")
         if self.keep not in ("best", "last"):
             raise InputError(f"--keep must be best or last, got {self.keep!r}")
 
     def to_dict(self) -> dict:
-        return {"vehicles": self.vehicles, "holdout": self.holdout, "steps": self.steps, "lidar": self.lidar,
+        return {"vehicles": self.vehicles, "holdout": self.holdout, "augment": self.augment, "steps": self.steps, "lidar": self.lidar,
                 "snap": self.snap, "regions": None if self.regions is None else list(self.regions),
-                "action_frame": self.action_frame, "turn": self.turn, "agent": self.agent.to_dict(),
+                "action_frame": self.action_frame, "turn": self.turn, "climb": self.climb, "agent": self.agent.to_dict(),
                 "checkpoint_every": self.checkpoint_every, "eval_every": self.eval_every,
                 "eval_vehicles": self.eval_vehicles, "keep": self.keep}
 
@@ -202,7 +232,7 @@ def make_env(specs: Sequence[VehicleSpec], cfg: TrainConfig):
     from .env import LidarPlacementEnv
 
     return LidarPlacementEnv([s.load() for s in specs], k=cfg.agent.k, n_points=cfg.agent.n_points,
-                             lidar=cfg.lidar, snap=cfg.snap, regions=cfg.regions, action_frame=cfg.action_frame, turn=cfg.turn)
+                             lidar=cfg.lidar, snap=cfg.snap, regions=cfg.regions, action_frame=cfg.action_frame, turn=cfg.turn, climb=cfg.climb)
 
 
 def greedy_scores(agent, env, indices: Sequence[int], seed: int) -> list[float]:
@@ -267,6 +297,7 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     checkpoint = out / "checkpoint.pt"
     specs = resolve_vehicles(cfg.vehicles)
     train_specs, held_specs = split_holdout(specs, cfg.holdout, cfg.agent.seed)
+    train_specs += augment_specs(train_specs, cfg.augment, cfg.agent.seed)
     config = {"command": "train", **cfg.to_dict(), "train_vehicles": [s.to_dict() for s in train_specs],
               "holdout_vehicles": [s.to_dict() for s in held_specs]}
 
@@ -275,7 +306,7 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         if old is not None:
             bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every",
                            "eval_vehicles", "keep")
-            old_cfg = {k: v for k, v in old.items() if k not in bookkeeping}
+            old_cfg = {"augment": 0, "climb": 0.0, **{k: v for k, v in old.items() if k not in bookkeeping}}  # runs from before --augment
             new_cfg = {k: v for k, v in cfg.same_run().items() if k not in bookkeeping}
             diff = sorted(k for k in set(old_cfg) | set(new_cfg) if old_cfg.get(k) != new_cfg.get(k))
             if diff or old.get("train_vehicles") != config["train_vehicles"]:
@@ -441,8 +472,9 @@ def load_policy(spec: str | Path, k: int | None = None, n_points: int | None = N
     return DDPG.load(policy_path(spec), k=k, n_points=n_points)
 
 
-def policy_env(agent, vehicle: Vehicle, lidar: str | None = None):
-    """A one-vehicle environment with the settings the policy was trained with."""
+def policy_env(agent, vehicle: Vehicle, lidar: str | None = None, climb: float | None = None):
+    """A one-vehicle environment with the settings the policy was trained with (``climb``: another
+    climb radius, metres, instead of the policy's own)."""
     from .env import LidarPlacementEnv
 
     env_meta = agent.meta.get("env", {})
@@ -453,18 +485,20 @@ def policy_env(agent, vehicle: Vehicle, lidar: str | None = None):
         spacing=env_meta.get("spacing", 0.05),
         # Policies from before the option learned in the placement frame.
         action_frame=env_meta.get("action_frame", "placement"),
+        climb=env_meta.get("climb", 0.0) if climb is None else climb,  # before the option: plain snapping
     )
 
 
-def place(agent, vehicle: Vehicle, seed: int = 0, lidar: str | None = None, env=None) -> dict:
+def place(agent, vehicle: Vehicle, seed: int = 0, lidar: str | None = None, env=None, climb: float | None = None) -> dict:
     """One forward pass of the policy on a fresh point sample of ``vehicle``, then a full evaluation.
 
-    env : a :func:`policy_env` of this vehicle to reuse (its search space and ray-cast scene).
+    env : a :func:`policy_env` of this vehicle to reuse (its search space and ray-cast scene);
+    lidar, climb : instead of the policy's own (see :func:`policy_env`), when no env is given.
     Returns mounts, score, the Evaluation and inference seconds (the forward pass alone).
     """
     from .env import observe
 
-    env = env or policy_env(agent, vehicle, lidar)
+    env = env or policy_env(agent, vehicle, lidar, climb)
     obs = observe(vehicle, agent.config.n_points, np.random.default_rng(seed))
     t0 = time.perf_counter()
     action = agent.predict(obs)
