@@ -732,7 +732,9 @@ def _mirrors(style: BodyStyle, p: _Placed, lay: _Layout) -> list[tuple[np.ndarra
     return parts
 
 
-def _build(bp: Blueprint, style: BodyStyle) -> Vehicle:
+def _build(bp: Blueprint, style: BodyStyle, name: str | None = None, extra_meta: dict | None = None) -> Vehicle:
+    """The vehicle of ``bp`` in ``style``, named ``name`` (default the blueprint id), with
+    ``extra_meta`` over the facts it records."""
     lay = _layout(bp, style)
     L, W, H = lay.length, lay.width, lay.height
     parts = [_lower_body(style, lay)]
@@ -782,7 +784,7 @@ def _build(bp: Blueprint, style: BodyStyle) -> Vehicle:
     }
     if fitting is not None:
         meta["roof_fitting"] = fitting.kind
-    return Vehicle(bp.blueprint_id, vertices, faces, source="library", meta=meta)
+    return Vehicle(name or bp.blueprint_id, vertices, faces, source="library", meta={**meta, **(extra_meta or {})})
 
 
 def _fit_box(vertices: np.ndarray, size: tuple[float, float, float], name: str) -> np.ndarray:
@@ -899,16 +901,13 @@ def variant(base: str, seed: int) -> Vehicle:
     bp = _blueprint(base)
     style = body_style(base)
     rng = np.random.default_rng([int(seed), zlib.crc32(base.encode())])
+    extra_meta = {"variant_of": base, "variant_seed": int(seed), "source": "lidarplace.library.variant (procedural, random)"}
     for _ in range(20):  # a draw whose parts do not fit (no room for wheels) is drawn again
         new_bp, new_style = _vary(bp, style, rng)
         try:
-            vehicle = _build(new_bp, new_style)
+            return _build(new_bp, new_style, variant_name(base, seed), extra_meta)
         except RuntimeError:
             continue
-        name = variant_name(base, seed)
-        meta = {**vehicle.meta, "variant_of": base, "variant_seed": int(seed), "body_style": new_style.name,
-                "source": "lidarplace.library.variant (procedural, random)"}
-        return Vehicle(name, vehicle.vertices, vehicle.faces, source="library", meta=meta)
     raise RuntimeError(f"{base}: no buildable variant in 20 draws from seed {seed}")
 
 

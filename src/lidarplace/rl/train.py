@@ -306,7 +306,7 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         if old is not None:
             bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every",
                            "eval_vehicles", "keep")
-            old_cfg = {"augment": 0, "climb": 0.0, **{k: v for k, v in old.items() if k not in bookkeeping}}  # runs from before --augment
+            old_cfg = {"augment": 0, "climb": 0.0, **{k: v for k, v in old.items() if k not in bookkeeping}}  # runs from before --augment and --climb
             new_cfg = {k: v for k, v in cfg.same_run().items() if k not in bookkeeping}
             diff = sorted(k for k in set(old_cfg) | set(new_cfg) if old_cfg.get(k) != new_cfg.get(k))
             if diff or old.get("train_vehicles") != config["train_vehicles"]:
