@@ -123,7 +123,6 @@ def test_lift_candidates_moves_along_the_normal():
 
 def test_surface_candidates_give_the_same_order(box, evaluator):
     """Through lidarplace.surface.mount_candidates (the path evaluate --plot takes)."""
-    pytest.importorskip("lidarplace.surface", reason="lidarplace.surface not built yet")
     from lidarplace.lidar import get_lidar
 
     positions, normals, points = F.candidate_positions(box, get_lidar("thesis"), spacing=0.5)
@@ -311,18 +310,22 @@ def test_optimize_figures_write_progress_cylinder_and_scene(box, evaluator, tmp_
 
 
 def test_evaluation_figures_writes_the_set(box, evaluator, tmp_path):
-    ev = evaluator.evaluate(ROOF_CORNERS[:2])
-    written = F.evaluation_figures(box, ev, tmp_path, spacing=0.5, progress=False, evaluator=evaluator)
-    names = {"cylinder", "scene"} | ({"next_sensor"} if F.candidate_positions(box, ev.lidars[0], 0.5) is not None else set())
-    assert set(written) == names
-    for name in names:
-        assert (tmp_path / "figures" / f"{name}.png").is_file() and (tmp_path / "figures" / f"{name}.svg").is_file()
-    if "next_sensor" in names:
-        import json
+    import json
 
-        data = json.loads((tmp_path / "figures" / "next_sensor.json").read_text())
-        assert data["k_placed"] == 2 and len(data["values"]) == len(data["positions"]) > 10
-        assert max(data["values"]) > ev.score  # a third sensor helps somewhere
+    ev = evaluator.evaluate(ROOF_CORNERS[:2])
+    next_sensor = F.next_sensor_map(evaluator, ev, spacing=0.5)
+    written = F.evaluation_figures(box, ev, tmp_path, next_sensor=next_sensor)
+    assert set(written) == {"cylinder", "scene", "next_sensor"}
+    for name in written:
+        assert (tmp_path / "figures" / f"{name}.png").is_file() and (tmp_path / "figures" / f"{name}.svg").is_file()
+    data = json.loads((tmp_path / "figures" / "next_sensor.json").read_text())
+    assert data["k_placed"] == 2 and len(data["values"]) == len(data["positions"]) > 10
+    assert max(data["values"]) > ev.score  # a third sensor helps somewhere
+    # The map is the same computation as next_sensor_scores at the lifted candidates.
+    positions, _, _ = F.candidate_positions(box, ev.lidars[0], 0.5)
+    assert np.allclose(next_sensor.values, F.next_sensor_scores(evaluator, positions, ev.counts, 2))
+    # Without the map, only the two figures that need no ray casting.
+    assert set(F.evaluation_figures(box, ev, tmp_path / "plain")) == {"cylinder", "scene"}
 
 
 def test_figures_are_deterministic():

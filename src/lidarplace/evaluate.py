@@ -6,7 +6,7 @@ import logging
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -17,10 +17,12 @@ from .occupancy import (
     Cylinder,
     counts_from_visibility,
     multires_area,
+    cell_scores,
     occupancy,
     sector_weights,
 )
 from .raycast import RayCaster, SensorPose, caster_for, enclosed
+from .surface import mount_candidates
 from .vehicle import Vehicle, load_vehicle
 
 log = logging.getLogger(__name__)
@@ -242,3 +244,107 @@ def evaluate(
     metric = MetricSpec(weighting, threshold, tuple(sorted((sectors or {}).items())))
     ev = _evaluator_for(vehicle, lidar, cylinder or Cylinder(), metric, backend)
     return ev.evaluate(mounts, check=check, occlude_bodies=occlude_bodies)
+
+
+# --- %LO of one more sensor over the surface (the data of the report's surface heatmap) ----
+
+def as_cell_counts(counts) -> np.ndarray:
+    """(N_a, N_h) int64 sensors per cell, checked: a non-empty grid of non-negative numbers."""
+    c = np.asarray(counts)
+    if c.ndim != 2 or c.size == 0:
+        raise InputError(f"cell counts must be a non-empty (N_a, N_h) grid, got shape {c.shape}")
+    if not np.issubdtype(c.dtype, np.number) or np.any(c < 0):
+        raise InputError("cell counts must be non-negative numbers of sensors")
+    return c.astype(np.int64)
+
+
+def lift_candidates(points, normals, offset: float) -> np.ndarray:
+    """(n, 3) optical centres ``offset`` metres out along the unit normals of surface points (n, 3)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if p.shape != n.shape:
+        raise InputError(f"{len(p)} candidate points but {len(n)} normals")
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    return p + offset * n
+
+
+def next_sensor_scores(
+    evaluator,
+    positions,
+    placed_counts=None,
+    k_placed: int = 0,
+    chunk: int = 256,
+    progress: Callable[[int, int], None] | None = None,
+) -> np.ndarray:
+    """%LO_{k+1} reached by adding one upright sensor at each of ``positions`` to a placement.
+
+    evaluator : a :class:`Evaluator` (vehicle, LiDAR model, cylinder, metric)
+    positions : (n, 3) float64 optical centres, metres; placed_counts : (N_a, N_h) sensors already
+    seeing each cell (None: nothing placed); k_placed : how many sensors made ``placed_counts``.
+    The new sensor is occluded by the vehicle only (not by the placed sensors' bodies), as in a
+    coverage cache. Returns (n,) float64 in [0, 1].
+    """
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    shape = evaluator.cylinder.shape
+    if placed_counts is None:
+        base = np.zeros(shape, dtype=np.int32)
+        k_placed = 0
+    else:
+        base = as_cell_counts(placed_counts).astype(np.int32)
+        if base.shape != shape:
+            raise InputError(f"placed counts grid {base.shape} does not match the cylinder's {shape}")
+    k = int(k_placed) + 1
+    metric = evaluator.metric
+    weights = sector_weights(evaluator.cylinder, dict(metric.sectors))
+    w = np.ones(shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+    w2 = np.broadcast_to(w[:, None], shape)
+    mounts = [Mount(*p) for p in pos]
+    vis = evaluator.single_visibility(mounts, progress=progress)
+    out = np.empty(len(pos), dtype=np.float64)
+    for start in range(0, len(pos), chunk):
+        s = cell_scores(base[None] + vis[start:start + chunk], k, metric.weighting, metric.threshold)
+        out[start:start + chunk] = (s * w2).sum(axis=(1, 2)) / w2.sum()
+    return out
+
+
+def candidate_positions(vehicle, lidar, spacing: float = 0.15, regions=None):
+    """Mount candidates over the vehicle's outer surface lifted by the body half-height:
+    ((n, 3) optical centres, (n, 3) unit normals, (n, 3) surface points)."""
+    cand = mount_candidates(vehicle, spacing, regions) if regions is not None else mount_candidates(vehicle, spacing)
+    points = np.asarray(cand.points, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(cand.normals, dtype=np.float64).reshape(-1, 3)
+    return lift_candidates(points, normals, lidar.body_height / 2), normals, points
+
+
+
+@dataclass(frozen=True, eq=False)
+class NextSensorMap:
+    """%LO_{k+1} of one more upright sensor at each mount candidate, given a placement of k."""
+
+    k_placed: int
+    """Sensors already placed."""
+    spacing: float
+    """Spacing of the mount candidates, metres."""
+    positions: np.ndarray
+    """(n, 3) float64 optical centres of the candidates, metres, vehicle frame."""
+    normals: np.ndarray
+    """(n, 3) float64 unit surface normals at the candidates."""
+    values: np.ndarray
+    """(n,) float64 %LO_{k+1} with one more sensor at each candidate, in [0, 1]."""
+
+    def to_dict(self) -> dict:
+        return {
+            "k_placed": self.k_placed, "spacing": self.spacing,
+            "positions": np.round(self.positions, 4).tolist(), "normals": np.round(self.normals, 4).tolist(),
+            "values": np.round(self.values, 6).tolist(),
+        }
+
+
+def next_sensor_map(evaluator: Evaluator, evaluation: Evaluation, spacing: float = 0.15,
+                    progress: Callable[[int, int], None] | None = None) -> NextSensorMap:
+    """:func:`next_sensor_scores` at every mount candidate ``spacing`` metres apart on the
+    evaluator's vehicle, given ``evaluation``'s placement (the first sensor's model is lifted)."""
+    positions, normals, _ = candidate_positions(evaluator.vehicle, evaluation.lidars[0], spacing)
+    values = (next_sensor_scores(evaluator, positions, evaluation.counts, evaluation.k, progress=progress)
+              if len(positions) else np.zeros(0))
+    return NextSensorMap(evaluation.k, spacing, positions, normals, values)

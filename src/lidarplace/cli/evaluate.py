@@ -70,11 +70,12 @@ def evaluate(
         write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
                                 "visibility": result.visibility.astype(int).tolist()})
         if plot:
-            try:
-                from ..report.figures import evaluation_figures
-            except ImportError:
-                raise InputError("--plot: the figures module is not installed in this build") from None
-            evaluation_figures(veh, result, out, progress=not no_progress, evaluator=ev)
+            from ..evaluate import next_sensor_map
+            from ..report.figures import evaluation_figures, progress_bar
+
+            with progress_bar("one more sensor at each candidate", not no_progress) as update:
+                next_sensor = next_sensor_map(ev, result, progress=update)
+            evaluation_figures(veh, result, out, next_sensor=next_sensor)
     elif plot:
         raise InputError("--plot needs --out RUN_DIR to write the figures into")
     if json_out:
