@@ -6,8 +6,9 @@ Pipeline: vehicle -> lidar -> raycast -> occupancy -> evaluate -> optimize -> rl
 from .errors import InputError
 from .evaluate import Evaluation, Evaluator, MetricSpec, evaluate
 from .lidar import LidarModel, Mount, get_lidar, list_presets
+from .loader import load_vehicle
 from .occupancy import Cylinder, cell_scores, occupancy
-from .vehicle import Vehicle, load_vehicle
+from .vehicle import Vehicle
 
 __version__ = "0.1.0"
 

@@ -23,7 +23,8 @@ from .occupancy import (
 )
 from .raycast import RayCaster, SensorPose, caster_for, enclosed
 from .surface import mount_candidates
-from .vehicle import Vehicle, load_vehicle
+from .loader import load_vehicle
+from .vehicle import Vehicle
 
 log = logging.getLogger(__name__)
 

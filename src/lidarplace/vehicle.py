@@ -4,11 +4,8 @@ ground at z = 0, centred on its bounding box in x and y)."""
 from __future__ import annotations
 
 import hashlib
-import logging
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
-
 import numpy as np
 
 from .errors import InputError
@@ -110,30 +107,11 @@ class Vehicle:
         return f"Vehicle({self.name!r}, {l:.3f} x {w:.3f} x {h:.3f} m, {len(self.faces)} triangles)"
 
 
-def load_vehicle(spec: "str | Path | Vehicle", **import_options) -> Vehicle:
-    """A vehicle by library name (``box``, ``vehicle.audi.etron``) or mesh path."""
-    if isinstance(spec, Vehicle):
-        return spec
-    text = str(spec)
-    try:
-        from . import library
-    except ImportError:  # the library module is optional until it lands
-        library = None
-    names = library.names() if library is not None else ["box"]
-    if text in names or text == "box" or (library is not None and library.is_variant(text)):
-        given = {k: v for k, v in import_options.items() if v is not None}
-        if given:
-            logging.getLogger(__name__).warning(
-                "%s is a library vehicle: import options %s apply to mesh files only and are ignored",
-                text, ", ".join(f"{k}={v}" for k, v in given.items()))
-        return Vehicle.box() if text == "box" or library is None else library.get(text)
-    path = Path(text)
-    from .meshio import FORMATS, import_mesh
+def __getattr__(name: str):
+    # Old spelling ``from lidarplace.vehicle import load_vehicle``, kept while code written before
+    # lidarplace.loader existed is moved over; new code imports it from lidarplace.loader.
+    if name == "load_vehicle":
+        from .loader import load_vehicle
 
-    if not path.exists() and path.suffix.lower() not in FORMATS:
-        import difflib
-
-        close = difflib.get_close_matches(text, names, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else "; see `lidarplace vehicles`"
-        raise InputError(f"unknown vehicle {text!r}: not a library name and no such mesh file{hint}")
-    return import_mesh(path, **import_options)
+        return load_vehicle
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -32,7 +32,7 @@ def import_options(scale=None, units=None, up=None, forward=None) -> dict:
 
 
 def load_vehicle_cli(spec: str, scale=None, units=None, up=None, forward=None):
-    from ..vehicle import load_vehicle
+    from ..loader import load_vehicle
 
     return load_vehicle(spec, **import_options(scale, units, up, forward))
 
