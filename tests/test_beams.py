@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from lidarplace.beams import BEAM_PRESETS
+from lidarplace.lidar import BEAM_PRESETS
 from lidarplace.lidar import LidarModel, get_lidar
 
 NAMES = ("vlp16", "hdl32e", "hdl64e", "os1-64", "os1-128")

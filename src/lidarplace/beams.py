@@ -6,9 +6,10 @@ number of firings per revolution at 10 Hz, i.e. ``points_per_second = n_azimuth 
 ``elevations`` lists the beam angles only where they are not evenly spaced (HDL-64E); otherwise the
 evenly spaced ``linspace(lower_fov, upper_fov, channels)`` is the documented pattern.
 Body sizes are the housing's diameter and height in metres (Ouster: with the standard radial cap).
-"""
 
-from .lidar import LidarModel
+Pure data: each entry is the keyword arguments of a :class:`lidarplace.lidar.LidarModel`, which
+builds the presets from them (``lidar.BEAM_PRESETS``), so this module needs nothing above it.
+"""
 
 
 def _block(top: float, step: float, n: int) -> tuple[float, ...]:
@@ -22,11 +23,11 @@ def _block(top: float, step: float, n: int) -> tuple[float, ...]:
 # -8.78 .. -24.56 deg, the same two spacings. The datasheet's FOV "+2 to -24.9 deg" bounds calibrated units.
 _HDL64E_ELEVATIONS = tuple(sorted(_block(2.0, 1 / 3, 32) + _block(2.0 - 31 / 3 - 0.5, 0.5, 32)))
 
-BEAM_PRESETS: dict[str, LidarModel] = {
+DATASHEETS: dict[str, dict] = {
     # VLP-16: 16 lasers +15..-15 deg every 2 deg; 100 m; ~300,000 pts/s single return; 0.2 deg azimuth
     # at 600 RPM (10 Hz) -> 1800 azimuths, so points_per_second = 1800 * 16 * 10 = 288,000 (the sensor
     # fires every 55.296 us, ~289k pts/s). Housing 103.3 mm diameter x 71.7 mm.
-    "vlp16": LidarModel(
+    "vlp16": dict(
         name="vlp16", channels=16, range=100.0, points_per_second=1800 * 16 * 10, rotation_frequency=10.0,
         upper_fov=15.0, lower_fov=-15.0, body_diameter=0.1033, body_height=0.0717,
         source="Velodyne VLP-16 User Manual 63-9243 Rev D (2018) and VLP-16 datasheet: 16 ch, +15/-15 deg "
@@ -36,7 +37,7 @@ BEAM_PRESETS: dict[str, LidarModel] = {
     # is linspace to within 0.005 deg, so no explicit table); 100 m; all 32 lasers fire every 46.08 us
     # -> 21,701 firings/s = ~695,000 pts/s (datasheet); at 10 Hz 2170 azimuths (~0.166 deg), so
     # points_per_second = 2170 * 32 * 10 = 694,400. Housing 85.3 mm diameter x 144.2 mm.
-    "hdl32e": LidarModel(
+    "hdl32e": dict(
         name="hdl32e", channels=32, range=100.0, points_per_second=2170 * 32 * 10, rotation_frequency=10.0,
         upper_fov=10.67, lower_fov=-30.67, body_diameter=0.0853, body_height=0.1442,
         source="Velodyne HDL-32E User's Manual and datasheet: 32 ch, +10.67/-30.67 deg at 1.33 deg, "
@@ -45,7 +46,7 @@ BEAM_PRESETS: dict[str, LidarModel] = {
     # HDL-64E S3: 64 lasers in two blocks (above); 120 m (cars, foliage); ~1.3M pts/s single return;
     # 0.1728 deg azimuth at 600 RPM -> 2083 azimuths, so points_per_second = 2083 * 64 * 10 = 1,333,120
     # (the S2 datasheet's ">1.333M pts/s"). Housing ~203 mm (8 in) diameter x ~283 mm.
-    "hdl64e": LidarModel(
+    "hdl64e": dict(
         name="hdl64e", channels=64, range=120.0, points_per_second=2083 * 64 * 10, rotation_frequency=10.0,
         upper_fov=max(_HDL64E_ELEVATIONS), lower_fov=min(_HDL64E_ELEVATIONS),
         body_diameter=0.2032, body_height=0.2832, elevations=_HDL64E_ELEVATIONS,
@@ -58,14 +59,14 @@ BEAM_PRESETS: dict[str, LidarModel] = {
     # its calibrated beam_altitude_angles). 2048x10 mode: 2048 azimuths at 10 Hz, so
     # points_per_second = 2048 * 64 * 10 = 1,310,720 (the datasheet figure). 120 m at 80% reflectivity.
     # Housing 85 mm diameter x 73.5 mm with the radial cap.
-    "os1-64": LidarModel(
+    "os1-64": dict(
         name="os1-64", channels=64, range=120.0, points_per_second=2048 * 64 * 10, rotation_frequency=10.0,
         upper_fov=22.5, lower_fov=-22.5, body_diameter=0.085, body_height=0.0735,
         source="Ouster OS1 datasheet (Rev D/Rev 06 hardware, uniform beams): 64 ch, 45 deg (+22.5/-22.5), "
                "2048x10 mode, 1,310,720 pts/s, 120 m @ 80%; 85 x 73.5 mm. Rev 7 (datasheet v3.0) is 42.4 deg",
     ),
     # OS1-128: as OS1-64 with 128 beams: 2048 * 128 * 10 = 2,621,440 pts/s (the datasheet figure).
-    "os1-128": LidarModel(
+    "os1-128": dict(
         name="os1-128", channels=128, range=120.0, points_per_second=2048 * 128 * 10, rotation_frequency=10.0,
         upper_fov=22.5, lower_fov=-22.5, body_diameter=0.085, body_height=0.0735,
         source="Ouster OS1 datasheet (Rev D/Rev 06 hardware, uniform beams): 128 ch, 45 deg (+22.5/-22.5), "

@@ -18,6 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .beams import DATASHEETS
 from .errors import InputError
 
 
@@ -212,9 +213,11 @@ def world_rays(model: LidarModel, mount: Mount) -> tuple[np.ndarray, np.ndarray]
 
 # --- presets ---------------------------------------------------------------------------------
 
-def _presets() -> dict[str, LidarModel]:
-    from .beams import BEAM_PRESETS
+BEAM_PRESETS: dict[str, LidarModel] = {name: LidarModel(**spec) for name, spec in DATASHEETS.items()}
+"""The real sensors' presets, from their datasheets (:mod:`lidarplace.beams`)."""
 
+
+def _presets() -> dict[str, LidarModel]:
     presets = {
         "thesis": LidarModel(
             name="thesis",
