@@ -194,3 +194,46 @@ def path_array(path) -> np.ndarray:
         raise InputError("training path must list the same number of positions at every step")
     return np.stack(rows)
 
+
+
+# --- what a report shows, read from any command's result.json ------------------------------------
+
+def best_of(result: Mapping) -> Mapping:
+    """The ``best`` placement of an optimize result ({} for other commands)."""
+    best = result.get("best")
+    return best if isinstance(best, Mapping) else {}
+
+
+def counts_of(result: Mapping) -> np.ndarray | None:
+    """(N_a, N_h) int64 sensors per cell of the result (or of its best placement), or None when
+    there is no such grid of non-negative numbers."""
+    for src in (result, best_of(result)):
+        c = src.get("counts")
+        if c is not None:
+            try:
+                arr = np.asarray(c)
+            except (ValueError, TypeError):  # ragged lists
+                continue
+            if arr.ndim == 2 and arr.size and np.issubdtype(arr.dtype, np.number) and (arr >= 0).all():
+                return arr.astype(np.int64)
+    return None
+
+
+def mounts_of(result: Mapping) -> list:
+    """The mounts of the result (or of its best placement), as written: dicts or rows."""
+    for src in (result, best_of(result)):
+        m = src.get("mounts")
+        if isinstance(m, list) and m:
+            return m
+    return []
+
+
+def score_and_k(result: Mapping) -> tuple[float | None, int | None]:
+    """(%LO_k, k) of the result or of its best placement; None where the result has none."""
+    best = best_of(result)
+    score = result.get("score", best.get("score_full", best.get("score")))
+    k = result.get("k")
+    if not isinstance(k, int):
+        k = len(mounts_of(result)) or None
+    is_num = isinstance(score, (int, float)) and not isinstance(score, bool)
+    return (float(score) if is_num else None), k
