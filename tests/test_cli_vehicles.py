@@ -45,10 +45,8 @@ def test_vehicles_list_json(capsys):
     rows = json.loads(out)
     box = next(r for r in rows if r["name"] == "box")
     assert (box["length"], box["width"], box["height"]) == (3.0, 2.0, 1.8)
-    try:
-        from lidarplace import library
-    except ImportError:
-        return
+    from lidarplace import library
+
     assert [r["name"] for r in rows] == library.names()
 
 

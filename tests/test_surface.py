@@ -218,7 +218,8 @@ def test_regions_of_box(box):
 
 
 def test_library_vehicles_have_roof_candidates():
-    library = pytest.importorskip("lidarplace.library")
+    from lidarplace import library
+
     for name in ("vehicle.toyota.prius", "vehicle.mercedes.sprinter", "vehicle.mitsubishi.fusorosa"):
         v = library.get(name)
         c = S.mount_candidates(v, spacing=0.1)

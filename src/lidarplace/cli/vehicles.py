@@ -51,6 +51,7 @@ def show(
     json_out: JsonOpt = False,
 ) -> None:
     """Size, triangles, outer surface area and mount regions of a vehicle, and a picture (front, side, top)."""
+    from ..report.vehicle_views import write_vehicle_views
     from ..runio import to_json
 
     vehicle = load_vehicle_cli(name, scale, units, up, forward)
@@ -58,7 +59,7 @@ def show(
     data["import"] = import_options(scale, units, up, forward)
     if not no_picture:
         target = _picture_path(out, vehicle.name)
-        render_views(vehicle, target, spacing)
+        write_vehicle_views(vehicle, target, spacing)
         data["picture"] = str(target)
     else:
         data["picture"] = None
@@ -71,14 +72,8 @@ def show(
 # --- work --------------------------------------------------------------------------------------
 
 def _library_rows() -> list[dict]:
-    try:
-        from .. import library
-    except ImportError:  # the library module is optional in a partial build
-        from ..vehicle import Vehicle
+    from .. import library
 
-        length, width, height = (float(x) for x in Vehicle.box().size)
-        return [{"name": "box", "class": "box", "body_style": "box", "make_model": "test box",
-                 "length": length, "width": width, "height": height}]
     return library.list_library()
 
 
@@ -140,77 +135,6 @@ def _picture_path(out: Path | None, name: str) -> Path:
     if out.is_dir() or str(out).endswith(("/", "\\")):
         return out / f"{stem}.png"
     return out if out.suffix.lower() == ".png" else out.with_name(out.name + ".png")
-
-
-def render_views(vehicle, path: Path, spacing: float = 0.1) -> Path:
-    """Write a PNG of the vehicle's outer surface from the front, the left side and the top, with its
-    mount candidates coloured by region. Written atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-    from matplotlib.collections import PolyCollection
-
-    from ..runio import atomic_path
-    from ..surface import REGIONS, mount_candidates, outer_surface
-
-    outer = outer_surface(vehicle)
-    tri = vehicle.vertices[vehicle.faces[outer.faces]]
-    normals = outer.normals
-    cands = mount_candidates(vehicle, spacing)
-    colours = dict(zip(REGIONS, plt.get_cmap("tab10").colors))
-    # view: name, toward-viewer axis (sign, index), horizontal axis (sign, index), vertical axis index
-    views = (
-        ("front (from +x)", (1, 0), (1, 1), 2, ("front", "front_bumper", "roof", "bonnet")),
-        ("right side (from -y)", (-1, 1), (1, 0), 2, ("right", "front", "rear", "front_bumper", "rear_bumper")),
-        ("top (from +z)", (1, 2), (1, 0), 1, ("roof", "bonnet", "boot")),
-    )
-    lo, hi = vehicle.bounds
-    widths = [hi[1] - lo[1], hi[0] - lo[0], hi[0] - lo[0]]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 1.5 + 12 * max(hi[2] - lo[2], hi[1] - lo[1]) / sum(widths)),
-                             gridspec_kw={"width_ratios": widths})
-    for ax, (title, (s_depth, depth), (s_h, h), v, shown) in zip(axes, views, strict=True):
-        facing = normals[:, depth] * s_depth > 0.0
-        t, n = tri[facing], normals[facing]
-        order = np.argsort(s_depth * t[:, :, depth].mean(axis=1))  # far first: painter's algorithm
-        t, n = t[order], n[order]
-        light = np.zeros(3)
-        light[depth], light[h] = s_depth, 0.4 * s_h
-        light[v] += 0.6
-        shade = 0.3 + 0.65 * np.clip(n @ (light / np.linalg.norm(light)), 0.0, 1.0)
-        polys = np.stack([s_h * t[:, :, h], t[:, :, v]], axis=2)
-        ax.add_collection(PolyCollection(polys, facecolors=np.repeat(shade[:, None], 3, axis=1),
-                                         edgecolors="none", antialiased=False))
-        for region in shown:
-            sel = cands.regions == region
-            facing_c = cands.normals[sel, depth] * s_depth > 0.3
-            p = cands.points[sel][facing_c]
-            if len(p):
-                ax.scatter(s_h * p[:, h], p[:, v], s=3, color=colours[region], label=region, zorder=3)
-        ax.set_title(title)
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-        ax.set_xlabel({0: "x [m]", 1: "y [m]"}[h])
-        ax.set_ylabel({1: "y [m]", 2: "z [m]"}[v])
-    handles = {}
-    for ax in axes:
-        for hnd, lab in zip(*ax.get_legend_handles_labels()):
-            handles.setdefault(lab, hnd)
-    if handles:
-        fig.legend(handles.values(), handles.keys(), loc="upper center", bbox_to_anchor=(0.5, 0.02),
-                   ncol=len(handles), markerscale=3, frameon=False)
-    l, w, ht = vehicle.size
-    fig.suptitle(f"{vehicle.name}: {l:.2f} x {w:.2f} x {ht:.2f} m, {len(vehicle.faces):,} triangles "
-                 f"({len(outer.faces):,} outer), mount candidates every {spacing:g} m")
-
-    path = Path(path)
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    finally:
-        plt.close(fig)
-    return path
 
 
 def _print_show(data: dict) -> None:

@@ -58,6 +58,7 @@ from .style import (
     mount_positions,
 )
 from .surface_map import surface_heatmap_figure
+from .vehicle_views import vehicle_views_figure, write_vehicle_views
 
 __all__ = [
     "BLIND_COLOR", "DPI", "FORMATS", "NextSensorMap", "PATH_KEYS", "SCENE_VIEWS", "SENSOR_COLOR", "STATIC_MAX_FACES",
@@ -66,5 +67,5 @@ __all__ = [
     "evaluation_figures", "figure_bytes", "find_bound", "lift_candidates", "mount_positions", "moving_average",
     "next_sensor_map", "next_sensor_scores", "optimize_figures", "optimizer_histories", "optimizer_progress_figure",
     "path_array", "position_path_figure", "preview_mesh", "progress_bar", "save_figure", "scene_figure",
-    "surface_heatmap_figure", "training_curves_figure", "training_figures",
+    "surface_heatmap_figure", "training_curves_figure", "training_figures", "vehicle_views_figure", "write_vehicle_views",
 ]
