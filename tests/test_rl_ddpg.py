@@ -116,11 +116,27 @@ def test_pointer_actor_chooses_among_the_observed_points():
 
 
 def test_pointer_actor_learns_through_the_critic():
+    """The actor's gradient reaches its weights through the pointer's soft choice of points, with the
+    sign that raises the critic's Q of the actor's own actions: a short step along it must raise Q."""
     agent = DDPG(small(seed=4, actor="pointer", actor_hidden=(16,), actor_delay=1))
-    before = [p.detach().clone() for p in agent.nets.actor_parameters()]
-    agent.learn(ToyBandit(), 40)
-    assert not all(torch.equal(b, p) for b, p in zip(before, agent.nets.actor_parameters()))
-    assert np.abs(agent.predict(ToyBandit().reset(seed=0)[0])).max() <= 1.0
+    agent.learn(ToyBandit(), 40)  # a critic with some shape to climb
+    env = ToyBandit()
+    obs = torch.from_numpy(np.stack([env.reset(seed=i)[0] for i in range(16)]))
+    params = list(agent.nets.actor_parameters())
+
+    def mean_q():
+        return agent.nets.q(obs, agent.nets.act(obs)).mean()
+
+    before = mean_q()
+    grads = torch.autograd.grad(before, params, allow_unused=True)
+    norm = float(torch.sqrt(sum((g ** 2).sum() for g in grads if g is not None)))
+    assert norm > 0
+    with torch.no_grad():
+        for p, g in zip(params, grads):
+            if g is not None:
+                p.add_(g, alpha=1e-3 / norm)  # 1e-3 along the gradient: first order, Q rises by ~1e-3 * norm
+    assert float(mean_q().detach()) > float(before.detach())
+    assert np.abs(agent.predict(env.reset(seed=0)[0])).max() <= 1.0
 
 
 def test_dense_network_is_tied_to_its_point_count():
