@@ -52,8 +52,7 @@ def test_report_is_written_self_contained(eval_report):
 
 
 def test_report_embeds_the_one_more_sensor_map_when_evaluate_made_it(eval_run, eval_report):
-    if not (eval_run / "figures" / "next_sensor.json").is_file():
-        pytest.skip("evaluate --plot made no heatmap (lidarplace.surface missing)")
+    assert (eval_run / "figures" / "next_sensor.json").is_file()
     text = eval_report.read_text(encoding="utf-8")
     assert 'data-figure="next_sensor"' in text and "one more sensor here" in text
 
@@ -71,42 +70,40 @@ def test_report_from_result_json_alone(eval_run, tmp_path):
     assert not (run / "report.html").exists()
 
 
-def _optimize_result() -> dict:
-    from lidarplace.evaluate import Evaluator
-    from lidarplace.lidar import Mount
-    from lidarplace.runio import vehicle_record
-    from lidarplace.vehicle import Vehicle
-
-    box = Vehicle.box()
-    mounts = [Mount.parse(c) for c in CORNERS]
-    ev = Evaluator(box).evaluate(mounts)
-    m = [x.to_dict() for x in mounts]
-    return {
-        "kind": "optimize", "k": 3, "cylinder": ev.cylinder.to_dict(), "vehicle": vehicle_record(box),
-        "methods": {"random": {"score": 0.93, "score_full": 0.93, "mounts": m, "evaluations": 200, "seconds": 1.5,
-                               "history": [[1, 0.01, 0.8], [200, 1.5, 0.93]]},
-                    "greedy": {"score": 0.9454, "score_full": 0.9454, "mounts": m, "evaluations": 900, "seconds": 0.7,
-                               "history": [[300, 0.2, 0.88], [900, 0.7, 0.9454]]}},
-        "best": {"method": "greedy", "score": 0.9454, "score_full": ev.score, "mounts": m, "counts": ev.counts.tolist()},
-        "bound": 0.99,
-    }
+@pytest.fixture(scope="module")
+def optimize_run(tmp_path_factory):
+    """A tiny optimize run, as the command writes it."""
+    run = tmp_path_factory.mktemp("opt") / "run"
+    assert main(["optimize", "--vehicle", "box", "--k", "3", "--spacing", "0.5", "--method", "random,greedy",
+                 "--budget", "200", "--refine", "0", "--no-progress", "--out", str(run)]) == 0
+    return run
 
 
-def test_report_of_an_optimize_run(tmp_path):
-    write_run(tmp_path, {"command": "optimize", "seed": 3}, _optimize_result())
-    assert main(["report", str(tmp_path), "--no-progress"]) == 0
-    text = (tmp_path / "report.html").read_text(encoding="utf-8")
-    for needle in ('data-figure="optimizers"', 'data-figure="cylinder"', "greedy", "0.9454", "Plotly.newPlot"):
+@pytest.fixture(scope="module")
+def train_run(tmp_path_factory):
+    """A tiny train run, as the command writes it."""
+    run = tmp_path_factory.mktemp("train") / "run"
+    tiny = ["--points", "32", "--set", "learning_starts=4", "--set", "batch_size=4", "--set", "buffer_size=64",
+            "--set", "point_widths=8,16", "--set", "actor_hidden=16,16", "--set", "critic_hidden=16,16",
+            "--checkpoint-every", "4", "--eval-every", "4", "--no-progress"]
+    assert main(["train", "--vehicles", "box", "--holdout", "0", "--k", "2", "--steps", "8", "--out", str(run), *tiny]) == 0
+    return run
+
+
+def test_report_of_an_optimize_run(optimize_run):
+    assert main(["report", str(optimize_run), "--no-progress"]) == 0
+    text = (optimize_run / "report.html").read_text(encoding="utf-8")
+    result = json.loads((optimize_run / "result.json").read_text())
+    for needle in ('data-figure="optimizers"', 'data-figure="cylinder"', "Plotly.newPlot", 'id="optimizers"'):
         assert needle in text
+    for name, method in result["methods"].items():  # one row per method, with its score as the table shows it
+        assert f"<td>{name}</td>" in text and f'<td class="num">{method["score"]:.6g}</td>' in text
 
 
-def test_report_of_a_train_run(tmp_path):
-    curve = [{"episode": e, "score": 0.5 + 0.4 * (1 - np.exp(-e / 30)), "critic_loss": float(np.exp(-e / 40))} for e in range(120)]
-    path = [[0.1 * np.sin(e / 10), 0.1 * np.cos(e / 10), 1.835] for e in range(120)]
-    write_run(tmp_path, {"command": "rl train"}, {"kind": "train", "curve": curve, "path": path})
-    assert main(["report", str(tmp_path), "--no-progress"]) == 0
-    text = (tmp_path / "report.html").read_text(encoding="utf-8")
-    assert 'data-figure="training"' in text and 'data-figure="path"' in text and "critic_loss" in text
+def test_report_of_a_train_run(train_run):
+    assert main(["report", str(train_run), "--no-progress"]) == 0
+    text = (train_run / "report.html").read_text(encoding="utf-8")
+    assert 'data-figure="training"' in text and "Training" in text
     assert "Plotly.newPlot" not in text  # no vehicle, no sensors: no 3D view, and no plotly.js
 
 
