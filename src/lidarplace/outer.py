@@ -212,6 +212,18 @@ def _sphere_directions(n: int) -> np.ndarray:
     return d[np.random.default_rng(12345).permutation(n)]
 
 
+def _face_samples(vehicle: Vehicle, areas: np.ndarray, diag: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (p, 3) metres that test each face, and the face (p,) of each: one per face, more (up
+    to MAX_SAMPLES_PER_FACE, a fixed pattern) on faces much larger than the mesh's detail."""
+    a0 = (diag / 100.0) ** 2
+    k = np.clip(np.ceil(areas / a0), 1, MAX_SAMPLES_PER_FACE).astype(np.int64)
+    pattern = _barycentric_pattern(MAX_SAMPLES_PER_FACE)
+    face_of = np.repeat(np.arange(len(areas)), k)
+    slot = np.arange(len(face_of)) - np.repeat(np.cumsum(k) - k, k)
+    tri = vehicle.vertices[vehicle.faces[face_of]]
+    return np.einsum("nj,njk->nk", pattern[slot], tri), face_of
+
+
 def _find_outer(vehicle: Vehicle, geometry) -> tuple[np.ndarray, np.ndarray]:
     """Outer face indices (m,) int64 and the sign (m,) float64 that turns each winding normal outward."""
     normals, areas, _ = geometry
@@ -225,15 +237,7 @@ def _find_outer(vehicle: Vehicle, geometry) -> tuple[np.ndarray, np.ndarray]:
     radius = viewer_radius(vehicle)
     eps = 1e-5 * max(diag, 1e-3)
 
-    # Sample points: one per face, more on faces much larger than the mesh's detail.
-    a0 = (diag / 100.0) ** 2
-    k = np.clip(np.ceil(areas / a0), 1, MAX_SAMPLES_PER_FACE).astype(np.int64)
-    pattern = _barycentric_pattern(MAX_SAMPLES_PER_FACE)
-    face_of = np.repeat(np.arange(n_faces), k)
-    slot = np.arange(len(face_of)) - np.repeat(np.cumsum(k) - k, k)
-    tri = vehicle.vertices[vehicle.faces[face_of]]
-    points = np.einsum("nj,njk->nk", pattern[slot], tri)
-
+    points, face_of = _face_samples(vehicle, areas, diag)
     points32 = points.astype(np.float32)
     rel = points - centre
     c = np.einsum("ij,ij->i", rel, rel) - radius * radius

@@ -45,13 +45,7 @@ def evaluate(
     from ..runio import to_json, vehicle_record, write_run
 
     mounts = [Mount.parse(a) for a in at]
-    sectors = {}
-    for item in sector or []:
-        name, _, w = item.partition("=")
-        try:
-            sectors[name.strip()] = float(w)
-        except ValueError:
-            raise InputError(f"--sector {item!r}: expected NAME=WEIGHT") from None
+    sectors = _parse_sectors(sector or [])
     model = get_lidar(lidar)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
@@ -82,6 +76,20 @@ def evaluate(
         typer.echo(to_json(data))
         return
     _print_table(data)
+
+
+def _parse_sectors(items: list[str]) -> dict[str, float]:
+    """--sector NAME=W options -> {name: weight}; InputError naming a malformed one."""
+    from ..errors import InputError
+
+    sectors = {}
+    for item in items:
+        name, _, w = item.partition("=")
+        try:
+            sectors[name.strip()] = float(w)
+        except ValueError:
+            raise InputError(f"--sector {item!r}: expected NAME=WEIGHT") from None
+    return sectors
 
 
 def _print_table(data: dict) -> None:

@@ -33,7 +33,6 @@ def surface_heatmap_figure(
     more sensor there); normals : (n, 3) to hide points facing away from each view; mounts : the
     sensors already placed, drawn as orange dots; the best point is starred.
     """
-    from matplotlib.colors import Normalize
     from matplotlib.cm import ScalarMappable
 
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -42,12 +41,7 @@ def surface_heatmap_figure(
         raise InputError(f"surface heatmap needs as many values as points, got {len(val)} and {len(p)}")
     nrm = None if normals is None else np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     pos = mount_positions(mounts)
-    finite = val[np.isfinite(val)]
-    lo_v = float(finite.min()) if vmin is None and finite.size else (vmin or 0.0)
-    hi_v = float(finite.max()) if vmax is None and finite.size else (vmax if vmax is not None else 1.0)
-    if hi_v <= lo_v:
-        hi_v = lo_v + 1e-6
-    norm = Normalize(lo_v, hi_v)
+    norm = _value_norm(val, vmin, vmax)
     views = tuple(views)
     cols = min(len(views), 2)
     rows = math.ceil(len(views) / cols)
@@ -60,15 +54,7 @@ def surface_heatmap_figure(
     axes = []
     for n, view in enumerate(views):
         ax = fig.add_subplot(rows, cols, n + 1, projection="3d")
-        ax.computed_zorder = False
-        if v is not None and f is not None and len(f):
-            ax.add_collection3d(_shaded_mesh(v, f, view.eye, alpha=0.5))
-        keep = _visible(nrm, view)
-        pv, vv = p[keep], val[keep]
-        # Painter's order: far points first, so the near side wins where they overlap.
-        order = np.argsort(pv @ view.eye)
-        ax.scatter(pv[order, 0], pv[order, 1], pv[order, 2], c=vv[order], cmap=cmap, norm=norm, s=marker,
-                   depthshade=False, edgecolors="none", zorder=3)
+        _paint(ax, view, p, val, nrm, v, f, cmap, norm, marker)
         ax.scatter(*p[best], marker="*", s=180, c="white", edgecolors="black", linewidths=0.8, depthshade=False, zorder=6)
         if len(pos):
             ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], s=45, c=SENSOR_COLOR, edgecolors="black", linewidths=0.6,
@@ -81,3 +67,28 @@ def surface_heatmap_figure(
                  f"{p[best, 0]:.2f}, {p[best, 1]:.2f}, {p[best, 2]:.2f}; star)", fontsize=12)
     return fig
 
+
+
+def _value_norm(values: np.ndarray, vmin: float | None, vmax: float | None):
+    """The colour scale: ``vmin``..``vmax``, each defaulting to the finite values' extreme."""
+    from matplotlib.colors import Normalize
+
+    finite = values[np.isfinite(values)]
+    lo_v = float(finite.min()) if vmin is None and finite.size else (vmin or 0.0)
+    hi_v = float(finite.max()) if vmax is None and finite.size else (vmax if vmax is not None else 1.0)
+    if hi_v <= lo_v:
+        hi_v = lo_v + 1e-6
+    return Normalize(lo_v, hi_v)
+
+
+def _paint(ax, view: View, p, val, nrm, v, f, cmap: str, norm, marker: float) -> None:
+    """One panel: the body half-transparent, then the values at the points facing the view."""
+    ax.computed_zorder = False
+    if v is not None and f is not None and len(f):
+        ax.add_collection3d(_shaded_mesh(v, f, view.eye, alpha=0.5))
+    keep = _visible(nrm, view)
+    pv, vv = p[keep], val[keep]
+    # Painter's order: far points first, so the near side wins where they overlap.
+    order = np.argsort(pv @ view.eye)
+    ax.scatter(pv[order, 0], pv[order, 1], pv[order, 2], c=vv[order], cmap=cmap, norm=norm, s=marker,
+               depthshade=False, edgecolors="none", zorder=3)
