@@ -7,6 +7,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable
 
+from ..runio import atomic_path
 from .style import DPI, FORMATS
 
 
@@ -24,8 +25,6 @@ def _fixed_svg_ids():
 
 def save_figure(fig, out_dir: str | Path, stem: str, formats: Iterable[str] = FORMATS) -> list[Path]:
     """Write ``fig`` as ``out_dir/stem.<fmt>`` for each format, atomically; returns the paths."""
-    from ..runio import atomic_path
-
     out_dir = Path(out_dir)
     paths = []
     for fmt in formats:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..evaluate import NextSensorMap
+from ..runio import write_json_atomic
 from .curves import optimizer_progress_figure, position_path_figure, training_curves_figure
 from .cylinder import cylinder_figure
 from .output import _figures_dir, save_figure
@@ -35,8 +36,6 @@ def evaluation_figures(
     %LO_{k+1} of one more sensor at each surface candidate, with its data in ``next_sensor.json``.
     Returns {figure name: paths written}.
     """
-    from ..runio import write_json_atomic
-
     formats = tuple(formats)
     fig_dir = _figures_dir(out_dir)
     written: dict[str, list[Path]] = {}
