@@ -333,3 +333,21 @@ def test_figures_are_deterministic():
     counts[:20, :5] = 0
     for fmt in ("png", "svg"):
         assert F.figure_bytes(F.cylinder_figure(counts, 1), fmt) == F.figure_bytes(F.cylinder_figure(counts, 1), fmt)
+
+
+def test_train_curve_figure_draws_the_train_commands_curve(tmp_path):
+    """The shape `lidarplace train` writes: exploration means and greedy scores, each on its own steps."""
+    curve = {"window": 100, "steps": [100, 200, 300], "reward_mean": [0.2, 0.4, 0.5],
+             "greedy_steps": [150, 300], "greedy_score": [0.3, 0.6], "losses": [[100, 0.1, -0.2]]}
+    assert F.is_train_curve(curve) and not F.is_train_curve({"episode": [1, 2], "score": [0.1, 0.2]})
+    fig = F.train_curve_figure(curve, "run")
+    lines = fig.axes[0].get_lines()
+    assert [list(line.get_xdata()) for line in lines] == [[100, 200, 300], [150, 300]]
+    assert [list(line.get_ydata()) for line in lines] == [[0.2, 0.4, 0.5], [0.3, 0.6]]
+    assert fig.axes[0].get_ylim() == (0.0, 1.0)
+    path = F.write_train_curve(curve, tmp_path / "curve.png")
+    img = Image.open(path)
+    assert img.size == (770, 440)  # 7 x 4 inches at 110 dpi
+    assert_not_blank(np.asarray(img.convert("RGB")))
+    with pytest.raises(InputError, match="not a train curve"):
+        F.train_curve_figure({"steps": [1], "reward_mean": [0.5]})

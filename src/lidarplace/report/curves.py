@@ -9,9 +9,13 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..runio import atomic_path
 from .style import SENSOR_COLOR, VEHICLE_COLOR, _new_figure, decimate_faces
 
 log = logging.getLogger(__name__)
+
+TRAIN_CURVE_KEYS = ("window", "steps", "reward_mean", "greedy_steps", "greedy_score")
+"""The keys of ``lidarplace train``'s result.json ``curve``."""
 
 
 X_KEYS = ("episode", "episodes", "step", "steps", "timestep", "timesteps", "iteration", "iterations", "evaluations")
@@ -204,3 +208,41 @@ def optimizer_progress_figure(histories: Mapping[str, Sequence[Sequence[float]]]
     fig.suptitle(title or "Optimizers: best score against evaluations and time", fontsize=12)
     return fig
 
+
+
+def is_train_curve(curve) -> bool:
+    """Whether ``curve`` has the shape ``lidarplace train`` writes (:data:`TRAIN_CURVE_KEYS`)."""
+    return isinstance(curve, Mapping) and all(k in curve for k in TRAIN_CURVE_KEYS)
+
+
+def train_curve_figure(curve: Mapping, title: str | None = None, size: tuple[float, float] = (7.0, 4.0)):
+    """A train run's learning curve: the reward with exploration (means of ``window`` steps) and the
+    greedy policy's score at each evaluation, both %LO_k against environment steps.
+
+    curve : result.json's ``curve`` of ``lidarplace train`` ({"window", "steps", "reward_mean",
+    "greedy_steps", "greedy_score", ...}).
+    """
+    if not is_train_curve(curve):
+        raise InputError(f"not a train curve: it needs the keys {', '.join(TRAIN_CURVE_KEYS)}")
+    fig = _new_figure(size)
+    ax = fig.add_subplot()
+    ax.plot(curve["steps"], curve["reward_mean"], label=f"reward with exploration (mean of {curve['window']} steps)")
+    if curve["greedy_steps"]:
+        ax.plot(curve["greedy_steps"], curve["greedy_score"], "o-", label="policy without exploration noise")
+    ax.set_xlabel("environment steps (placements)")
+    ax.set_ylabel("%LO_k")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title(title or "Training")
+    return fig
+
+
+def write_train_curve(curve: Mapping, path, title: str | None = None, dpi: int = 110):
+    """:func:`train_curve_figure` as a PNG at ``path``, written atomically; returns the path."""
+    from pathlib import Path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        train_curve_figure(curve, title).savefig(tmp, format="png", dpi=dpi)
+    return path

@@ -22,12 +22,16 @@ from __future__ import annotations
 from ..evaluate import NextSensorMap, candidate_positions, lift_candidates, next_sensor_map, next_sensor_scores
 from .critic import critic_correlation, critic_figure, critic_figures
 from .curves import (
+    TRAIN_CURVE_KEYS,
     X_KEYS,
     curve_columns,
+    is_train_curve,
     moving_average,
     optimizer_progress_figure,
     position_path_figure,
+    train_curve_figure,
     training_curves_figure,
+    write_train_curve,
 )
 from .cylinder import cylinder_figure
 from .output import figure_bytes, progress_bar, save_figure
@@ -67,5 +71,6 @@ __all__ = [
     "evaluation_figures", "figure_bytes", "find_bound", "lift_candidates", "mount_positions", "moving_average",
     "next_sensor_map", "next_sensor_scores", "optimize_figures", "optimizer_histories", "optimizer_progress_figure",
     "path_array", "position_path_figure", "preview_mesh", "progress_bar", "save_figure", "scene_figure",
-    "surface_heatmap_figure", "training_curves_figure", "training_figures", "vehicle_views_figure", "write_vehicle_views",
+    "surface_heatmap_figure", "TRAIN_CURVE_KEYS", "is_train_curve", "train_curve_figure", "write_train_curve",
+    "training_curves_figure", "training_figures", "vehicle_views_figure", "write_vehicle_views",
 ]

@@ -124,7 +124,12 @@ def result_figures(result: Mapping, run_dir: Path | None = None) -> tuple[list[t
         attempt("optimizers", "Best score found against evaluations and against time, per method.",
                 lambda: F.optimizer_progress_figure(histories, F.find_bound(result)))
     if result.get("curve"):
-        attempt("training", "Training curves (raw and moving average).", lambda: F.training_curves_figure(result["curve"]))
+        curve = result["curve"]
+        if F.is_train_curve(curve):
+            attempt("training", "Reward with exploration and the greedy policy's score against steps.",
+                    lambda: F.train_curve_figure(curve))
+        else:
+            attempt("training", "Training curves (raw and moving average).", lambda: F.training_curves_figure(curve))
     path = next((result[key] for key in F.PATH_KEYS if result.get(key)), None)
     if path is not None:
         attempt("path", "Positions chosen during training.", lambda: F.position_path_figure(F.path_array(path), verts, faces))

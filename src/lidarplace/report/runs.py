@@ -13,7 +13,13 @@ import numpy as np
 from ..errors import InputError
 from ..evaluate import NextSensorMap
 from ..runio import write_json_atomic
-from .curves import optimizer_progress_figure, position_path_figure, training_curves_figure
+from .curves import (
+    is_train_curve,
+    optimizer_progress_figure,
+    position_path_figure,
+    train_curve_figure,
+    training_curves_figure,
+)
 from .cylinder import cylinder_figure
 from .output import _figures_dir, save_figure
 from .scene import scene_figure
@@ -172,7 +178,9 @@ def training_figures(result: Mapping, out_dir: str | Path, formats: Iterable[str
     fig_dir = _figures_dir(out_dir)
     written: dict[str, list[Path]] = {}
     if result.get("curve"):
-        written["training"] = save_figure(training_curves_figure(result["curve"]), fig_dir, "training", formats)
+        curve = result["curve"]
+        fig = train_curve_figure(curve) if is_train_curve(curve) else training_curves_figure(curve)
+        written["training"] = save_figure(fig, fig_dir, "training", formats)
     path = next((result[k] for k in PATH_KEYS if result.get(k)), None)
     if path is not None:
         verts, faces = preview_mesh(result)
