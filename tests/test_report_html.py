@@ -320,3 +320,22 @@ def test_same_run_same_page(eval_run):
 
     result = read_result(eval_run)
     assert render_report(result, None, eval_run) == render_report(result, None, eval_run)
+
+
+def test_a_new_section_plugs_into_the_page(eval_run):
+    """The extension point: a section function added to SECTIONS; text is escaped, Markup is not."""
+    from lidarplace.report import html
+    from lidarplace.runio import read_result
+
+    def mine(ctx):
+        return [html.Section("Mine", "mine", (html.Note(f"<b>k = {ctx.result['k']}</b>"), html.Markup("<i>raw</i>"))),
+                html.Section("Second", "second", (html._table(["a", "b"], [[1, "x"]]),))]
+
+    def nothing(ctx):
+        return None
+
+    page = html.render_report(read_result(eval_run), None, eval_run, sections=(*html.SECTIONS[:1], mine, nothing))
+    assert '<section id="mine"><h2>Mine</h2>' in page and "&lt;b&gt;k = 3&lt;/b&gt;" in page and "<i>raw</i>" in page
+    assert '<td class="num">1</td><td>x</td>' in page
+    assert page.index('id="view3d"') < page.index('id="mine"') < page.index('id="second"')
+    assert 'id="summary"' not in page  # only the sections asked for

@@ -10,7 +10,7 @@ One module per figure family: :mod:`.style` (colours, viewpoints, shared drawing
 :mod:`.cylinder` (the unrolled test cylinder), :mod:`.scene` (3D views), :mod:`.surface_map`
 (values over the surface), :mod:`.critic`, :mod:`.curves` (training, path, optimizers),
 :mod:`.vehicle_views` (a vehicle's regions and candidates), :mod:`.output` (writing) and
-:mod:`.runs` (the sets beside a run). New figures go in a new module; add its public names here.
+:mod:`.run_figures` (the sets beside a run). New figures go in a new module; add its public names here.
 
 Frame: x forward, y left, z up, metres. Unrolled cylinder: azimuth phi = atan2(y, x) in degrees
 (0 front, 90 left, 180 back, 270 right) across, height up.
@@ -35,7 +35,7 @@ from .curves import (
 )
 from .cylinder import cylinder_figure
 from .output import figure_bytes, progress_bar, save_figure
-from .runs import (
+from .run_figures import (
     PATH_KEYS,
     cylinder_size,
     evaluation_figures,

@@ -10,8 +10,8 @@ The page itself is the Jinja2 template ``templates/report.html.j2``: its layout,
 table, a figure or a note looks, editable without reading Python (and escaped by Jinja2 rather
 than by hand). Python gathers what the page shows as :class:`Section` objects.
 
-**Adding a section**: write a function ``(ReportContext) -> Section | None`` (None when it has
-nothing to show for this run) whose blocks are :class:`~.blocks.Table`, :class:`~.blocks.Figure`,
+**Adding a section**: write a function ``(ReportContext) -> Section | list[Section] | None`` (None
+or [] when it has nothing to show for this run) whose blocks are :class:`~.blocks.Table`, :class:`~.blocks.Figure`,
 :class:`~.blocks.Note` or :class:`~.blocks.Markup` (trusted HTML such as Plotly's), and put it in :data:`SECTIONS` where it should
 appear on the page (or pass ``sections=`` to :func:`render_report`).
 """
@@ -30,7 +30,7 @@ from ..errors import InputError
 from ..runio import read_json, read_result, write_text_atomic
 from . import figures as F
 from .blocks import Cell, Figure, Markup, Note, ReportContext, Section, Table  # noqa: F401  (Cell: importable here)
-from .runs import best_of, counts_of, mounts_of, score_and_k
+from .run_figures import best_of, counts_of, mounts_of, score_and_k
 from .view3d import SCENE_DIV, cylinder_mesh, scene_3d, scene_html  # noqa: F401  (SCENE_DIV, cylinder_mesh: importable here)
 
 log = logging.getLogger(__name__)
@@ -289,7 +289,7 @@ def versions_section(ctx: ReportContext) -> Section | None:
     return Section("Versions", "versions", (_kv_table(list(versions.items())),))
 
 
-SectionFn = Callable[[ReportContext], "Section | None"]
+SectionFn = Callable[[ReportContext], "Section | Sequence[Section] | None"]
 SECTIONS: tuple[SectionFn, ...] = (
     view_section, sensors_section, optimizers_section, training_section, figures_section,
     summary_section, config_section, versions_section,
@@ -334,7 +334,10 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
         raise InputError("result.json must hold a JSON object")
     run_dir = Path(run_dir) if run_dir is not None else None
     ctx = ReportContext(result, config, run_dir)
-    built = [s for s in (fn(ctx) for fn in sections) if s is not None]
+    built: list[Section] = []
+    for fn in sections:
+        made = fn(ctx)
+        built += [] if made is None else [made] if isinstance(made, Section) else list(made)
     title, subtitle = _title(result, run_dir)
     # plotly.js goes in once, inline: the page must work offline.
     plotly_js = get_plotlyjs() if any(s.needs_plotly for s in built) else ""

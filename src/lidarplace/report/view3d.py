@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import InputError
 from ..runio import read_json
 from . import figures as F
-from .runs import counts_of, mounts_of
+from .run_figures import counts_of, mounts_of
 
 log = logging.getLogger(__name__)
 
