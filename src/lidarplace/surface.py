@@ -108,24 +108,25 @@ def surface_points(vehicle: Vehicle, n: int, rng: np.random.Generator) -> np.nda
         return np.zeros((0, 3))
     if len(outer.faces) == 0:
         raise InputError(f"{vehicle.name}: the vehicle has no outer surface to sample")
-    points, _ = sample_triangles(vehicle.vertices[vehicle.faces[outer.faces]], outer.areas, n, rng)
+    points, _ = sample_triangles(vehicle.vertices, vehicle.faces, outer.areas, n, rng, outer.faces)
     return points[np.lexsort((points[:, 2], points[:, 1], points[:, 0]))]
 
 
-def sample_triangles(triangles: np.ndarray, areas: np.ndarray, n: int,
-                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` points area-uniformly on ``triangles``: a triangle drawn with probability proportional
-    to its area, then a uniform point in it (the square-root rule).
+def sample_triangles(vertices: np.ndarray, faces: np.ndarray, areas: np.ndarray, n: int,
+                     rng: np.random.Generator, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points area-uniformly on triangles: a triangle drawn with probability proportional to
+    its area, then a uniform point in it (the square-root rule).
 
-    triangles : (m, 3, 3) float64 metres; areas : (m,) float64 square metres, not all zero.
-    Returns points (n, 3) float64 and the index (n,) int64 of each point's triangle. Written out
+    vertices : (v, 3) float64 metres; faces : (f, 3) int64 vertex indices; which : (m,) int64, the
+    faces sampled (default all); areas : (m,) float64 square metres of those, not all zero.
+    Returns points (n, 3) float64 and the index (n,) int64 into ``areas`` of each point's triangle. Written out
     rather than trimesh.sample.sample_surface: it draws from the caller's Generator in the order the
     trained policies' observations were drawn, and needs no Trimesh of the outer faces.
     """
     cumulative = np.cumsum(areas)
     pick = np.searchsorted(cumulative, rng.random(n) * cumulative[-1], side="right")
     pick = np.minimum(pick, len(cumulative) - 1)
-    tri = triangles[pick]
+    tri = vertices[faces[pick if which is None else which[pick]]]
     r1, r2 = rng.random(n), rng.random(n)
     s = np.sqrt(r1)
     points = (1.0 - s)[:, None] * tri[:, 0] + (s * (1.0 - r2))[:, None] * tri[:, 1] + (s * r2)[:, None] * tri[:, 2]
@@ -188,8 +189,8 @@ def regions_of(vehicle: Vehicle, spacing: float = 0.1, n_samples: int = 50_000) 
     counts = mount_candidates(vehicle, spacing).counts()
     shares = dict.fromkeys(REGIONS, 0.0)
     if len(outer.faces):
-        tri = vehicle.vertices[vehicle.faces[outer.faces]]
-        points, pick = sample_triangles(tri, outer.areas, n_samples, np.random.default_rng(0))
+        points, pick = sample_triangles(vehicle.vertices, vehicle.faces, outer.areas, n_samples,
+                                        np.random.default_rng(0), outer.faces)
         region = classify(points, outer.normals[pick], outer.layout)
         names, number = np.unique(region, return_counts=True)
         for name, k in zip(names, number):
@@ -265,7 +266,8 @@ def _snap_index_cached(keyed: _ByKey):
     outer = outer_surface(vehicle)
     tri = vehicle.vertices[vehicle.faces[outer.faces]]
     n = int(np.clip(outer.area / SNAP_SPACING ** 2, 1000, 400_000))
-    points, pick = sample_triangles(tri, outer.areas, n, np.random.default_rng(0))
+    points, pick = sample_triangles(vehicle.vertices, vehicle.faces, outer.areas, n, np.random.default_rng(0),
+                                    outer.faces)
     samples = np.concatenate([tri.mean(axis=1), points])
     owner = np.concatenate([np.arange(len(tri)), pick]).astype(np.int64)
     return cKDTree(samples), owner
