@@ -61,3 +61,15 @@ def test_a_wrong_way_import_breaks_the_contract(tmp_path, module, wrong_way):
     run = lint_imports(copy)
     assert run.returncode != 0, run.stdout
     assert "BROKEN" in run.stdout and module.removesuffix(".py") in run.stdout
+
+
+def test_load_vehicle_keeps_its_old_names():
+    """loader.load_vehicle is the one function; lidarplace.load_vehicle and the old spelling
+    lidarplace.vehicle.load_vehicle (kept for code written before loader.py) resolve to it."""
+    import lidarplace
+    from lidarplace.loader import load_vehicle
+    from lidarplace.vehicle import load_vehicle as old_spelling
+
+    assert lidarplace.load_vehicle is load_vehicle and old_spelling is load_vehicle
+    with pytest.raises(AttributeError):
+        from lidarplace.vehicle import no_such_name  # noqa: F401
