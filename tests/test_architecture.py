@@ -71,5 +71,5 @@ def test_load_vehicle_keeps_its_old_names():
     from lidarplace.vehicle import load_vehicle as old_spelling
 
     assert lidarplace.load_vehicle is load_vehicle and old_spelling is load_vehicle
-    with pytest.raises(AttributeError):
+    with pytest.raises(ImportError):
         from lidarplace.vehicle import no_such_name  # noqa: F401
