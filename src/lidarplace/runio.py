@@ -64,14 +64,25 @@ def write_json_atomic(path: str | Path, obj) -> Path:
     return write_text_atomic(path, to_json(obj) + "\n")
 
 
-def read_json(path: str | Path) -> dict:
+def read_json(path: str | Path, kind: type | None = None):
+    """The JSON in ``path``; with ``kind`` (dict or list) refuse any other top-level value."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
+    if kind is not None and not isinstance(data, kind):
+        want = {dict: "a JSON object", list: "a JSON list"}.get(kind, kind.__name__)
+        raise InputError(f"{path}: holds {_json_kind(data)}, expected {want}; remove it or use another folder")
+    return data
+
+
+def _json_kind(value) -> str:
+    if value is None:
+        return "null"
+    return {dict: "a JSON object", list: "a JSON list", str: "a string", bool: "a boolean"}.get(type(value), "a number")
 
 
 def versions() -> dict:
@@ -87,27 +98,130 @@ def versions() -> dict:
     return out
 
 
-def write_run(out_dir: str | Path, config: dict, result: dict) -> None:
-    """Write ``config.json`` then ``result.json`` (with schema version and package versions)."""
+def config_digest(config) -> str:
+    """SHA-256 of a config as config.json holds it: result.json carries the digest of its config."""
+    import hashlib
+
+    return hashlib.sha256(to_json(config, indent=None).encode()).hexdigest()
+
+
+def begin_run(out_dir: str | Path, config: dict) -> Path:
+    """Write ``config.json`` at the start of a run, keeping the folder consistent with itself.
+
+    When the folder holds the result of a run with another config (a finished k = 4 run started
+    again with --k 3), that pair moves to ``config.superseded.json`` / ``result.superseded.json``
+    first: a run killed midway never leaves a config.json beside another run's result.json, and
+    the old result is kept. A result of the same config stays (a resume).
+    """
     out_dir = Path(out_dir)
-    write_json_atomic(out_dir / "config.json", config)
-    result = {"schema_version": SCHEMA_VERSION, **result, "versions": versions()}
+    old_result, old_config = out_dir / "result.json", out_dir / "config.json"
+    if old_result.is_file():
+        try:
+            same = json.loads(old_config.read_text(encoding="utf-8")) == json.loads(to_json(config))
+        except (OSError, ValueError):
+            same = False
+        if not same:
+            if old_config.is_file():
+                os.replace(old_config, out_dir / "config.superseded.json")
+            os.replace(old_result, out_dir / "result.superseded.json")
+    return write_json_atomic(old_config, config)
+
+
+def write_run(out_dir: str | Path, config: dict, result: dict) -> None:
+    """Write ``config.json`` then ``result.json`` (with schema version, package versions and the
+    digest of the config, so a reader can tell a pair that belongs together)."""
+    out_dir = Path(out_dir)
+    begin_run(out_dir, config)
+    result = {"schema_version": SCHEMA_VERSION, **result, "config_sha256": config_digest(json.loads(to_json(config))),
+              "versions": versions()}
     write_json_atomic(out_dir / "result.json", result)
 
 
 def read_result(run_dir: str | Path) -> dict:
-    """result.json of a run directory, refusing a missing file or a newer schema."""
+    """result.json of a run directory, refusing a missing file, a newer schema, a layout other than
+    the one the commands write (:func:`validate_result`) and a config.json of another run."""
     run_dir = Path(run_dir)
     path = run_dir / "result.json" if run_dir.is_dir() else run_dir
     if not path.is_file():
         raise InputError(f"{run_dir}: no result.json (not a lidarplace run directory?)")
     data = read_json(path)
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: holds {_json_kind(data)}, not a lidarplace result (a JSON object)")
     version = data.get("schema_version")
-    if not isinstance(version, int):
+    if not isinstance(version, int) or isinstance(version, bool):
         raise InputError(f"{path}: no schema_version: not a lidarplace result")
     if version > SCHEMA_VERSION:
         raise InputError(f"{path}: schema version {version} is newer than this lidarplace reads ({SCHEMA_VERSION}); upgrade lidarplace")
+    validate_result(data, path)
+    config_path = path.parent / "config.json"
+    digest = data.get("config_sha256")
+    if isinstance(digest, str) and config_path.is_file():
+        try:
+            config = json.loads(config_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            config = None
+        if config is not None and config_digest(config) != digest:
+            raise InputError(f"{config_path}: belongs to another run than {path.name} (a run started again and "
+                             "stopped?); run the command again to finish it")
     return data
+
+
+_NUMBER = (int, float)
+_REQUIRED = {
+    # kind: fields every result of that kind has, and their JSON types
+    "evaluate": {"score": _NUMBER, "k": int, "mounts": list},
+    "place": {"score": _NUMBER, "k": int, "mounts": list},
+    "optimize": {"k": int, "best": dict, "methods": dict},
+    "train": {"steps": int, "curve": dict},
+    "experiment": {"rows": list},
+}
+
+
+def _is(value, types) -> bool:
+    return isinstance(value, types) and not isinstance(value, bool)
+
+
+def _check_mounts(mounts, where: str, path: Path) -> None:
+    if not isinstance(mounts, list):
+        raise InputError(f"{path}: {where} is {_json_kind(mounts)}, expected a list of mounts")
+    for n, m in enumerate(mounts):
+        if not isinstance(m, dict):
+            raise InputError(f"{path}: {where}[{n}] is {_json_kind(m)}, expected a mount {{x, y, z, roll, pitch, yaw}}")
+        for key in ("x", "y", "z", "roll", "pitch", "yaw"):
+            if key not in m and key in ("x", "y", "z"):
+                raise InputError(f"{path}: {where}[{n}] has no {key!r}")
+            value = m.get(key, 0.0)
+            if not _is(value, _NUMBER) or value != value or abs(value) == float("inf"):
+                raise InputError(f"{path}: {where}[{n}].{key} is {value!r}, expected a finite number")
+
+
+def validate_result(data: dict, path: str | Path = "result.json") -> None:
+    """Refuse a result.json whose layout is not what the commands write, naming the first bad field.
+
+    Known kinds (evaluate, place, optimize, train, experiment) must hold their fields with the
+    right JSON types, and every placement in them well-formed mounts; other kinds need ``kind``.
+    """
+    path = Path(path)
+    kind = data.get("kind")
+    if not isinstance(kind, str):
+        raise InputError(f"{path}: no 'kind' (evaluate, optimize, place, train, experiment): not a finished lidarplace result")
+    for name, types in _REQUIRED.get(kind, {}).items():
+        if name not in data:
+            raise InputError(f"{path}: a {kind} result without {name!r}")
+        if not _is(data[name], types):
+            raise InputError(f"{path}: {name} is {_json_kind(data[name])} {data[name]!r:.40}, not what a {kind} result holds")
+    if "mounts" in data:
+        _check_mounts(data["mounts"], "mounts", path)
+    if isinstance(data.get("best"), dict) and "mounts" in data["best"]:
+        _check_mounts(data["best"]["mounts"], "best.mounts", path)
+    for name, method in (data.get("methods") or {}).items() if isinstance(data.get("methods"), dict) else ():
+        if not isinstance(method, dict):
+            raise InputError(f"{path}: methods.{name} is {_json_kind(method)}, expected an object")
+        if "mounts" in method:
+            _check_mounts(method["mounts"], f"methods.{name}.mounts", path)
+    refined = data.get("refined")
+    if isinstance(refined, dict) and "mounts" in refined:
+        _check_mounts(refined["mounts"], "refined.mounts", path)
 
 
 def vehicle_record(vehicle, import_options: dict | None = None, preview_faces: int = 20000) -> dict:
@@ -132,3 +246,107 @@ def vehicle_record(vehicle, import_options: dict | None = None, preview_faces: i
             "faces": inverse.reshape(-1, 3).tolist(),
         },
     }
+
+
+# --- holding a run folder ----------------------------------------------------------------------
+
+LOCK_NAME = ".lidarplace.lock"
+"""Lock file of a run folder (filelock); its holder is described in LOCK_NAME + ".json"."""
+
+
+def check_out_dir(out: str | Path, option: str = "--out") -> Path:
+    """Refuse, before any work, a run folder that cannot be one: an existing file, a path below a
+    file, or a place that cannot be written. Creates nothing."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {out}: exists and is not a directory")
+    parent = out
+    while not parent.exists():
+        if parent.parent == parent:
+            break
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise InputError(f"{option} {out}: {parent} is a file, not a directory")
+    if parent.exists() and not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {out}: cannot write into {parent} (permission denied)")
+    return out
+
+
+def check_out_file(path: str | Path, option: str = "--out") -> Path:
+    """Refuse an output file path that cannot be written: a directory, below a file, unwritable."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a directory; give a file name")
+    parent = path.parent
+    while not parent.exists() and parent.parent != parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{option} {path}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {path}: cannot write into {parent} (permission denied)")
+    return path
+
+
+@contextmanager
+def hold_run_folder(out: str | Path, command: str = "lidarplace", option: str = "--out"):
+    """Take a run folder for the block: create it, lock it against a second process, and on bad
+    input leave it as it was.
+
+    * a second process on the same folder is refused at once with one line naming the first
+      (its pid, command and start time);
+    * on :class:`InputError` inside the block, a folder the block created is removed again when it
+      holds nothing but config.json (and the lock), and an existing folder gets its config.json back
+      as it was: bad input never leaves a lone or changed config.json behind.
+
+    Yields the folder's Path. Use it around everything a command writes into ``--out``.
+    """
+    import datetime
+
+    from filelock import FileLock, Timeout
+
+    out = check_out_dir(out, option)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{option} {out}: cannot create the folder ({exc.strerror})") from None
+    lock = FileLock(str(out / LOCK_NAME), timeout=0)
+    owner = out / (LOCK_NAME + ".json")
+    try:
+        lock.acquire()
+    except Timeout:
+        try:
+            who = json.loads(owner.read_text(encoding="utf-8"))
+            first = f"pid {who['pid']} ({who['command']}, since {who['started']})"
+        except (OSError, ValueError, KeyError, TypeError):
+            first = "another process"
+        raise InputError(f"{option} {out}: in use by {first}; wait for it to finish or use another --out") from None
+    except OSError as exc:
+        raise InputError(f"{option} {out}: cannot lock the folder ({exc.strerror})") from None
+    config = out / "config.json"
+    config_before = config.read_bytes() if config.is_file() else None
+    try:
+        write_json_atomic(owner, {"pid": os.getpid(), "command": command,
+                                  "started": datetime.datetime.now().isoformat(timespec="seconds")})
+        yield out
+    except InputError:
+        _restore(out, config, config_before)
+        raise
+    finally:
+        owner.unlink(missing_ok=True)
+        lock.release()
+        if created and {p.name for p in out.iterdir()} <= {LOCK_NAME}:
+            import shutil
+
+            shutil.rmtree(out, ignore_errors=True)
+
+
+def _restore(out: Path, config: Path, config_before: bytes | None) -> None:
+    """After bad input: config.json back as it was (or gone when it was not there)."""
+    if config_before is not None:
+        if not config.is_file() or config.read_bytes() != config_before:
+            write_text_atomic(config, config_before.decode("utf-8"))
+        return
+    leftovers = {p.name for p in out.iterdir()} - {LOCK_NAME, LOCK_NAME + ".json", "config.json"}
+    if not leftovers:  # nothing else was written: the config.json alone describes no run
+        config.unlink(missing_ok=True)

@@ -13,7 +13,7 @@ UnitsOpt = Annotated[Optional[str], typer.Option("--units", help="Mesh units: mm
 UpOpt = Annotated[Optional[str], typer.Option("--up", help="Mesh axis that points up, e.g. +z, +y.")]
 ForwardOpt = Annotated[Optional[str], typer.Option("--forward", help="Mesh axis that points forward, e.g. +x, -y.")]
 LidarOpt = Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset: thesis, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128.")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of every random choice (numpy Generator).")]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of every random choice (numpy Generator), >= 0.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bars.")]
 RadiusOpt = Annotated[float, typer.Option("--radius", help="Test cylinder radius, metres.")]
@@ -64,3 +64,72 @@ def mounts_table(mounts: list[dict], title: str | None = None, coverage=None):
             row.append(f"{coverage[n]:.1%}")
         t.add_row(*row)
     return t
+
+
+def interactive() -> bool:
+    """Whether stderr is a terminal (progress bars) or not (progress lines, see :class:`ProgressLines`)."""
+    import sys
+
+    return sys.stderr.isatty()
+
+
+class ProgressLines:
+    """Progress for a log file or a pipe: one line on stderr every ``every`` of the total (5%),
+    with the rate and the time left, instead of a bar nobody sees.
+
+    ``update(done)`` with the count done so far (of ``total``); ``start`` is where a resumed run began.
+    """
+
+    def __init__(self, label: str, total: int, unit: str = "steps", every: float = 0.05, start: int = 0,
+                 stream=None):
+        import sys
+        import time
+
+        self.label, self.total, self.unit, self.start = label, max(int(total), 1), unit, int(start)
+        self._stride = max(1, int(round(self.total * every)))
+        self._next = (self.start // self._stride + 1) * self._stride
+        self._t0 = time.monotonic()
+        self._stream = stream or sys.stderr
+
+    def update(self, done: int, extra: str = "") -> None:
+        import time
+
+        if done < self._next and done < self.total:
+            return
+        self._next = (done // self._stride + 1) * self._stride
+        elapsed = time.monotonic() - self._t0
+        rate = (done - self.start) / elapsed if elapsed > 0 else 0.0
+        left = f", {((self.total - done) / rate) / 60:.1f} min left" if rate > 0 and done < self.total else ""
+        more = f", {extra}" if extra else ""
+        print(f"{self.label}: {done}/{self.total} {self.unit} ({done / self.total:.0%}), {rate:.1f} {self.unit}/s{left}{more}",
+              file=self._stream, flush=True)
+
+
+def run_folder(out, command: str):
+    """The run folder ``out`` held for one command (see :func:`lidarplace.runio.hold_run_folder`):
+    refused when it cannot be one, locked against a second process, left as it was on bad input."""
+    from ..runio import hold_run_folder
+
+    return hold_run_folder(out, command=command)
+
+
+def command_line() -> str:
+    """This process's command as typed (for the lock's owner record)."""
+    import shlex
+    import sys
+
+    return "lidarplace " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def parse_budget(text: str | None, option: str):
+    """A Budget from ``text``, with errors naming ``option`` (the optimizers' parser says --budget)."""
+    from ..errors import InputError
+    from ..optimize.base import Budget
+
+    try:
+        return Budget.parse(text)
+    except InputError as exc:
+        message = str(exc)
+        if message.startswith("--budget"):
+            message = option + message[len("--budget"):]
+        raise InputError(message) from None

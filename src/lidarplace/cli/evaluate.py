@@ -42,8 +42,13 @@ def evaluate(
     from ..errors import InputError
     from ..evaluate import Evaluator, MetricSpec
     from ..lidar import Mount, get_lidar
-    from ..runio import to_json, vehicle_record, write_run
+    from ..runio import check_out_dir, to_json
+    from .common import command_line, run_folder
 
+    if out is not None:
+        check_out_dir(out)
+    elif plot:
+        raise InputError("--plot needs --out RUN_DIR to write the figures into")
     mounts = [Mount.parse(a) for a in at]
     sectors = {}
     for item in sector or []:
@@ -62,25 +67,32 @@ def evaluate(
     if multires:
         data["multires"] = ev.multires(mounts)
     if out is not None:
-        config = {"command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
-                  "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
-                  "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
-                  "backend": backend, "seed": seed}
-        record = vehicle_record(veh, import_options(scale, units, up, forward))
-        write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
-                                "visibility": result.visibility.astype(int).tolist()})
-        if plot:
-            try:
-                from ..report.figures import evaluation_figures
-            except ImportError:
-                raise InputError("--plot: the figures module is not installed in this build") from None
-            evaluation_figures(veh, result, out, progress=not no_progress, evaluator=ev)
-    elif plot:
-        raise InputError("--plot needs --out RUN_DIR to write the figures into")
+        with run_folder(out, command_line()):
+            _write_run(out, veh, ev, result, data, plot, no_progress, config={
+                "command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
+                "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
+                "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
+                "backend": backend, "seed": seed})
     if json_out:
         typer.echo(to_json(data))
         return
     _print_table(data)
+
+
+def _write_run(out, veh, ev, result, data: dict, plot: bool, no_progress: bool, config: dict) -> None:
+    """config.json, result.json and (``plot``) the figures into the run folder ``out``."""
+    from ..errors import InputError
+    from ..runio import vehicle_record, write_run
+
+    record = vehicle_record(veh, config["import"])
+    write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
+                            "visibility": result.visibility.astype(int).tolist()})
+    if plot:
+        try:
+            from ..report.figures import evaluation_figures
+        except ImportError:
+            raise InputError("--plot: the figures module is not installed in this build") from None
+        evaluation_figures(veh, result, out, progress=not no_progress, evaluator=ev)
 
 
 def _print_table(data: dict) -> None:

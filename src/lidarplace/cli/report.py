@@ -19,8 +19,13 @@ def report(
     no_progress: NoProgressOpt = False,
 ) -> None:
     """Write RUN_DIR/report.html: 3D view, figures and tables, from result.json alone (nothing is re-run)."""
-    from ..report.html import write_report
     from ..report.figures import progress_bar
+    from ..report.html import write_report
+    from ..runio import check_out_file, read_result
+
+    if out is not None:
+        check_out_file(out)
+    read_result(run_dir)  # refuse a result.json of the wrong layout before any work, naming the field
 
     # seed: the report draws nothing at random; accepted so every command takes --seed.
     del seed

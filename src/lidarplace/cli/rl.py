@@ -12,11 +12,12 @@ from .common import (
     ForwardOpt, JsonOpt, LidarOpt, NoProgressOpt, OutOpt, ScaleOpt, SeedOpt, UnitsOpt, UpOpt, VehicleOpt, console, import_options, mounts_table,
 )
 
-KOpt = Annotated[int, typer.Option("--k", "-k", help="Number of sensors.")]
+KOpt = Annotated[int, typer.Option("--k", "-k", min=1, help="Number of sensors.")]
 
 
 @app.command()
 def train(
+    ctx: typer.Context,
     out: Annotated[Path, typer.Option("--out", "-o", help="Run directory (checkpoints, TensorBoard logs, curve, result.json); an existing run resumes.")],
     vehicles: Annotated[str, typer.Option(help="Training vehicles: `library`, a directory of meshes, or NAME,NAME,...")] = "library",
     holdout: Annotated[str, typer.Option(help="Fraction of the vehicles held out of training, e.g. 1/3 (seeded split).")] = "1/3",
@@ -42,28 +43,89 @@ def train(
     """Train a DDPG placement policy on a set of vehicles (resumes an interrupted run in --out)."""
     from ..rl.config import DDPGConfig
     from ..rl.train import TrainConfig, parse_fraction
-    from ..rl.train import train as run_train
     from ..runio import to_json
+    from .common import command_line, run_folder
 
     changes = _parse_set(set_ or [])
-    changes.update(k=k, network=network, seed=seed)
-    if points is not None:
-        changes["n_points"] = points
+    for option, name, value in (("--k", "k", k), ("--network", "network", network), ("--seed", "seed", seed),
+                                ("--points", "n_points", points)):
+        _merge_option(ctx, changes, option, name, value)
     agent = DDPGConfig().replace(**changes)
     regions = ("roof",) if not region else (None if "all" in region else tuple(region))
     cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, steps=steps, lidar=lidar, snap=snap,
                       regions=regions, action_frame=action_frame, turn=turn, climb=climb, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep)
-    result = run_train(out, cfg, progress=not no_progress)
+    with run_folder(out, command_line()):
+        result = _train_reporting(out, cfg, progress=not no_progress)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
         return
     t = result["timings"]
     con = console()
+    if result.get("resumed_from") is not None:
+        con.print(f"resumed the run in {out} at step {result['resumed_from']}")
     con.print(f"trained {result['steps']} steps on {len(result['train_vehicles'])} vehicle(s) "
               f"({t['steps_per_second']:.1f} steps/s); held out {len(result['holdout_vehicles'])}")
-    con.print(f"greedy %LO_{agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
+    con.print(f"greedy %LO_{cfg.agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
               f"(policy.pt: the weights of step {result['policy_step']})")
     con.print(f"policy: {Path(out) / 'policy.pt'}   curve: {Path(out) / 'curve.png'}   TensorBoard: {Path(out) / 'tensorboard'}")
+
+
+def _merge_option(ctx: typer.Context, changes: dict, option: str, name: str, value) -> None:
+    """A command option into the agent config's ``changes`` unless --set named the field; both
+    given and disagreeing is refused (neither silently wins)."""
+    from ..errors import InputError
+
+    given = _given(ctx, {"n_points": "points"}.get(name, name))
+    if name in changes:
+        if given and value is not None and changes[name] != value:
+            raise InputError(f"--set {name}={changes[name]} and {option} {value} disagree; give one of them")
+        return
+    if value is not None:
+        changes[name] = value
+
+
+def _given(ctx: typer.Context, param: str) -> bool:
+    """Whether the user gave option ``param`` (not its default)."""
+    source = ctx.get_parameter_source(param)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
+def _train_reporting(out: Path, cfg, progress: bool) -> dict:
+    """rl.train.train with what the user should hear: "resumed at step N" (only when it did),
+    progress lines every 5% when stderr is no terminal, and where a Ctrl-C stopped it."""
+    import sys
+
+    from ..errors import Interrupted
+    from ..rl.train import train as run_train
+    from .common import ProgressLines, interactive
+
+    had_checkpoint = (Path(out) / "checkpoint.pt").is_file()
+    seen = {"first": None, "last": None}
+    lines: list[ProgressLines] = []
+
+    def on_step(report: dict) -> None:
+        step = int(report["step"])
+        if seen["first"] is None:
+            seen["first"] = step
+            if had_checkpoint and step > 1:
+                print(f"resuming the run in {out} at step {step - 1} of {cfg.steps}", file=sys.stderr, flush=True)
+            if progress and not interactive():
+                lines.append(ProgressLines("training", cfg.steps, start=step - 1))
+        seen["last"] = step
+        if lines:
+            lines[0].update(step, f"reward {report['reward']:.3f}")
+
+    try:
+        result = run_train(out, cfg, progress=progress and interactive(), on_step=on_step)
+    except KeyboardInterrupt:
+        if seen["last"] is not None:
+            raise Interrupted(f"interrupted at step {seen['last']}; run the same command to resume") from None
+        if had_checkpoint:
+            raise Interrupted("interrupted before training went on; run the same command to resume") from None
+        raise Interrupted("interrupted before the first step; nothing to resume") from None
+    if had_checkpoint:
+        result["resumed_from"] = (seen["first"] - 1) if seen["first"] is not None else int(result["steps"])
+    return result
 
 
 def _parse_set(items: list[str]) -> dict:
@@ -92,7 +154,10 @@ def _parse_set(items: list[str]) -> dict:
             elif isinstance(default, float):
                 value = float(text)
             elif isinstance(default, tuple):
-                value = tuple(int(v) for v in json.loads(text if text.strip().startswith("[") else f"[{text}]"))
+                widths = json.loads(text if text.strip().startswith("[") else f"[{text}]")
+                if not isinstance(widths, list) or not all(type(v) is int for v in widths):
+                    raise InputError(f"--set {item!r}: expected layer widths as whole numbers, e.g. {name}=256,256")
+                value = tuple(widths)
             else:
                 value = text.strip()
         except (ValueError, json.JSONDecodeError):
@@ -121,32 +186,39 @@ def place(
     out: OutOpt = None,
 ) -> None:
     """Place k sensors on a vehicle with a trained policy: one forward pass, then a full evaluation."""
-    from ..rl.train import load_policy, place as run_place, policy_path
-    from ..runio import to_json, vehicle_record, write_run
-    from .common import load_vehicle_cli
+    import contextlib
 
+    from ..rl.train import load_policy, place as run_place, policy_path
+    from ..runio import check_out_dir, to_json, vehicle_record, write_run
+    from .common import command_line, load_vehicle_cli, parse_budget, run_folder
+
+    if out is not None:
+        check_out_dir(out)
+    if refine:
+        parse_budget(refine_budget, "--refine-budget")
     path = policy_path(policy)
     agent = load_policy(policy, k=k, n_points=points)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
-    placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
-    data = {
-        "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
-        "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
-        "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
-        "climb": placed["env"].climb,
-    }
-    if refine:
-        from ..rl.refine import refine_placement
+    with run_folder(out, command_line()) if out is not None else contextlib.nullcontext():
+        placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
+        data = {
+            "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
+            "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
+            "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
+            "climb": placed["env"].climb,
+        }
+        if refine:
+            from ..rl.refine import refine_placement
 
-        refined = refine_placement(placed["env"], placed["mounts"], method=refine_method, budget=refine_budget, seed=seed)
-        data["refined"] = refined
-    if out is not None:
-        config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
-                  "points": points, "refine": refine, "refine_method": refine_method, "refine_budget": refine_budget,
-                  "lidar": lidar, "climb": climb, "import": import_options(scale, units, up, forward), "seed": seed}
-        record = vehicle_record(veh, import_options(scale, units, up, forward))
-        write_run(out, config, {"kind": "place", **data, "vehicle": record,
-                                "evaluation": placed["evaluation"].to_dict()})
+            refined = refine_placement(placed["env"], placed["mounts"], method=refine_method, budget=refine_budget, seed=seed)
+            data["refined"] = refined
+        if out is not None:
+            config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
+                      "points": points, "refine": refine, "refine_method": refine_method, "refine_budget": refine_budget,
+                      "lidar": lidar, "climb": climb, "import": import_options(scale, units, up, forward), "seed": seed}
+            record = vehicle_record(veh, import_options(scale, units, up, forward))
+            write_run(out, config, {"kind": "place", **data, "vehicle": record,
+                                    "evaluation": placed["evaluation"].to_dict()})
     if json_out:
         typer.echo(to_json(data))
         return
@@ -185,10 +257,30 @@ def experiment(
 ) -> None:
     """Reproduce the original's experiments; tables beside the original's numbers and the optimizers' best."""
     from ..errors import InputError
-    from ..rl import experiments
     from ..runio import to_json
+    from .common import command_line, parse_budget, run_folder
 
+    if name not in ("table-4-1", "holdout"):
+        raise InputError(f"unknown experiment {name!r}: table-4-1 or holdout")
+    for option, run in (("--box-run", box_run), ("--library-run", library_run), ("--two-thirds-run", two_thirds_run)):
+        if run is not None and not Path(run).exists():
+            raise InputError(f"{option} {run}: no such run directory or policy file")
+    parse_budget(optimizer_budget, "--optimizer-budget")
     chosen = {} if methods is None else {"optimizer_methods": tuple(m.strip() for m in methods.split(",") if m.strip())}
+    with run_folder(out, command_line()):
+        result = _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, evaluations, vehicles, extra,
+                                 optimizer_budget, refine, seed, not no_progress, chosen)
+    if json_out:
+        typer.echo(to_json(result))
+        return
+    console().print(result["markdown"])
+
+
+def _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, evaluations, vehicles, extra,
+                    optimizer_budget, refine, seed, progress, chosen) -> dict:
+    from ..rl import experiments
+
+    no_progress = not progress
     if name == "table-4-1":
         result = experiments.table_4_1(out, steps=steps, runs={"box": box_run, "library": library_run, "two-thirds": two_thirds_run},
                                        evaluations=evaluations, optimizer_budget=optimizer_budget, seed=seed,
@@ -197,9 +289,4 @@ def experiment(
         result = experiments.holdout(out, steps=steps, run=two_thirds_run, vehicles=vehicles, extra=extra,
                                      evaluations=evaluations, optimizer_budget=optimizer_budget, refine=refine,
                                      seed=seed, progress=not no_progress, **chosen)
-    else:
-        raise InputError(f"unknown experiment {name!r}: table-4-1 or holdout")
-    if json_out:
-        typer.echo(to_json(result))
-        return
-    console().print(result["markdown"])
+    return result

@@ -51,8 +51,10 @@ def show(
     json_out: JsonOpt = False,
 ) -> None:
     """Size, triangles, outer surface area and mount regions of a vehicle, and a picture (front, side, top)."""
-    from ..runio import to_json
+    from ..runio import check_out_file, to_json
 
+    if out is not None and not no_picture:
+        check_out_file(out / "picture.png" if out.is_dir() or str(out).endswith(("/", "\\")) else out)
     vehicle = load_vehicle_cli(name, scale, units, up, forward)
     data = describe(vehicle, spacing)
     data["import"] = import_options(scale, units, up, forward)

@@ -10,7 +10,8 @@ Two families of point encoder:
 
 Point frame (``frame``): ``metres`` divides the points by a fixed ``point_scale``; ``bounds`` (default)
 maps each axis of the points' bounding box onto [-1, 1], the frame the action lives in when the
-environment scales it to the vehicle's bounding box (``action_frame="vehicle"``, its default), and
+environment scales it to the vehicle's bounding box (``action_frame="vehicle"``; the env's default is
+``"placement"``, the allowed surface's box), and
 appends the box's size / ``point_scale`` (3 numbers) to the features, so the net knows both the
 shape and the size.
 
