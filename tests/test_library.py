@@ -150,7 +150,9 @@ def test_deterministic_builds():
     np.testing.assert_array_equal(first.vertices, second.vertices)
     np.testing.assert_array_equal(first.faces, second.faces)
     assert first.key == second.key
-    assert library.get(name) is second  # cached
+    again = library.get(name)
+    assert np.shares_memory(again.vertices, second.vertices) and np.shares_memory(again.faces, second.faces)  # cached
+    assert again.meta is not second.meta  # each caller its own meta (issue 12)
 
 
 def test_shapes_differ_between_styles():
@@ -174,7 +176,8 @@ def test_unknown_names_raise_input_error():
 
 
 def test_load_vehicle_finds_library_names():
-    assert load_vehicle("vehicle.audi.etron") is library.get("vehicle.audi.etron")
+    a, b = load_vehicle("vehicle.audi.etron"), library.get("vehicle.audi.etron")
+    assert a.key == b.key and a.name == b.name and np.shares_memory(a.vertices, b.vertices)
 
 
 def _roof_corners(v: Vehicle, inset: float = 0.15) -> list[tuple[float, float, float]]:

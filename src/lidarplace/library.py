@@ -802,15 +802,26 @@ def _fit_box(vertices: np.ndarray, size: tuple[float, float, float], name: str) 
 
 # --- the public entry point ----------------------------------------------------------------
 
-@functools.lru_cache(maxsize=64)
 def get(name: str) -> Vehicle:
     """A library vehicle by name: ``box`` (:meth:`Vehicle.box`) or a blueprint id such as
-    ``vehicle.audi.etron``. Cached in process (vehicles are immutable); ``get.cache_clear()`` empties it.
+    ``vehicle.audi.etron``. Built once per process; each call hands out its own ``meta`` dict
+    (the read-only geometry is shared), so a caller's change never reaches the next call.
+    ``get.cache_clear()`` empties the cache.
 
     A variant name ``variant:BLUEPRINT:SEED`` gives :func:`variant` (BLUEPRINT, SEED).
 
     Raises InputError for a name not in :func:`names` and not a variant of one.
     """
+    import copy
+
+    built = _get_cached(name)
+    vehicle = replace(built, meta=copy.deepcopy(built.meta))
+    vehicle.__dict__["key"] = built.key  # the same geometry: its cached content hash holds
+    return vehicle
+
+
+@functools.lru_cache(maxsize=64)
+def _get_cached(name: str) -> Vehicle:
     if name == BOX:
         return Vehicle.box()
     if is_variant(name):
@@ -819,6 +830,10 @@ def get(name: str) -> Vehicle:
     vehicle = _build(bp, body_style(name))
     log.debug("built %r", vehicle)
     return vehicle
+
+
+get.cache_clear = _get_cached.cache_clear
+get.cache_info = _get_cached.cache_info
 
 
 # --- random variants (training data for a placement policy) ------------------------------------
@@ -844,6 +859,9 @@ def parse_variant(name: str) -> tuple[str, int]:
     base, _, seed = name[len(VARIANT_PREFIX):].rpartition(":")
     if not base or not seed.isdigit():
         raise InputError(f"vehicle {name!r}: a variant is named variant:BLUEPRINT:SEED (SEED a whole number >= 0)")
+    if base == BOX:
+        raise InputError(f"vehicle {name!r}: the test box has no variants; vary a blueprint such as "
+                         "variant:vehicle.audi.tt:1 (`lidarplace vehicles` lists them)")
     _blueprint(base)  # names an unknown blueprint with the usual hint
     return base, int(seed)
 

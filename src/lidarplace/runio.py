@@ -167,13 +167,11 @@ def read_result(run_dir: str | Path) -> dict:
 
 
 _NUMBER = (int, float)
-_REQUIRED = {
-    # kind: fields every result of that kind has, and their JSON types
-    "evaluate": {"score": _NUMBER, "k": int, "mounts": list},
-    "place": {"score": _NUMBER, "k": int, "mounts": list},
-    "optimize": {"k": int, "best": dict, "methods": dict},
-    "train": {"steps": int, "curve": dict},
-    "experiment": {"rows": list},
+_TYPES = {
+    # field: the JSON types the commands write it as (checked where present; the report draws
+    # what it can of the rest and notes what it cannot)
+    "k": int, "score": _NUMBER, "steps": int, "best": dict, "methods": dict, "layouts": dict,
+    "curve": (dict, list), "rows": list, "vehicle": (dict, str), "mounts": list,
 }
 
 
@@ -198,18 +196,17 @@ def _check_mounts(mounts, where: str, path: Path) -> None:
 def validate_result(data: dict, path: str | Path = "result.json") -> None:
     """Refuse a result.json whose layout is not what the commands write, naming the first bad field.
 
-    Known kinds (evaluate, place, optimize, train, experiment) must hold their fields with the
-    right JSON types, and every placement in them well-formed mounts; other kinds need ``kind``.
+    A result needs its ``kind``; the fields the commands write (k, score, best, methods, curve,
+    ...) must have their JSON types where present, and every placement in it must be well-formed
+    mounts (finite x, y, z and angles).
     """
     path = Path(path)
     kind = data.get("kind")
     if not isinstance(kind, str):
         raise InputError(f"{path}: no 'kind' (evaluate, optimize, place, train, experiment): not a finished lidarplace result")
-    for name, types in _REQUIRED.get(kind, {}).items():
-        if name not in data:
-            raise InputError(f"{path}: a {kind} result without {name!r}")
-        if not _is(data[name], types):
-            raise InputError(f"{path}: {name} is {_json_kind(data[name])} {data[name]!r:.40}, not what a {kind} result holds")
+    for name, types in _TYPES.items():
+        if name in data and not _is(data[name], types):
+            raise InputError(f"{path}: {name} is {_json_kind(data[name])} ({data[name]!r:.40}), not what a {kind} result holds")
     if "mounts" in data:
         _check_mounts(data["mounts"], "mounts", path)
     if isinstance(data.get("best"), dict) and "mounts" in data["best"]:

@@ -104,6 +104,9 @@ class OuterSurface:
     layout: Layout
     """Region thresholds of this vehicle."""
 
+    def __post_init__(self) -> None:
+        _read_only(self.faces, self.areas, self.normals, self.regions)  # shared through the cache
+
     @property
     def area(self) -> float:
         """Square metres of outer surface."""
@@ -123,6 +126,9 @@ class Candidates:
     faces: np.ndarray
     """(n,) int64: the face each point lies on."""
 
+    def __post_init__(self) -> None:
+        _read_only(self.points, self.normals, self.regions, self.faces)  # shared through the cache
+
     def __len__(self) -> int:
         return len(self.points)
 
@@ -137,6 +143,13 @@ class Candidates:
     def counts(self) -> dict[str, int]:
         """Number of candidates per region (all of REGIONS, zeros included)."""
         return {r: int((self.regions == r).sum()) for r in REGIONS}
+
+
+def _read_only(*arrays: np.ndarray) -> None:
+    """Cached results are shared by every caller: writing into one would change the next's."""
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)
 
 
 # --- public functions ------------------------------------------------------------------------

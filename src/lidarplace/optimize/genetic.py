@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
 from .base import Optimizer
@@ -107,6 +106,8 @@ class GeneticAlgorithm(Optimizer):
             if len(slots) < 2:
                 continue
             cost = np.linalg.norm(anchor[a[slots]][:, None] - anchor[b[slots]][None], axis=2)
+            from scipy.optimize import linear_sum_assignment  # imported here: scipy.optimize costs 1.3 s
+
             _, cols = linear_sum_assignment(cost)
             out[slots] = b[slots][cols]
         return out

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import Bounds, LinearConstraint, milp
 
 from ..errors import InputError
 from .base import Optimizer
@@ -219,6 +218,8 @@ class MILP(Optimizer):
     # --- solving -----------------------------------------------------------------------------
 
     def _solve_once(self, prog: Program, extra_rows: list, time_left: float):
+        from scipy.optimize import Bounds, LinearConstraint, milp  # 1.3 s to import: only when the MILP runs
+
         A = prog.rows if not extra_rows else sp.vstack([prog.rows, *extra_rows], format="csr")
         lo = np.concatenate([prog.lower, np.full(len(extra_rows), -np.inf)])
         hi = np.concatenate([prog.upper, np.ones(len(extra_rows))])

@@ -81,9 +81,7 @@ class DDPG:
         self.meta = dict(meta or {})
         """What the policy was trained on (vehicles, LiDAR, env settings): saved with it."""
         self.nets, self.target = build_networks(c, c.seed)
-        self.actor_opt = torch.optim.Adam(list(self.nets.actor_parameters()), lr=c.actor_lr)
-        self.critic_opt = torch.optim.Adam(list(self.nets.critic_parameters()), lr=c.critic_lr,
-                                           weight_decay=c.critic_weight_decay)
+        self._actor_opt = self._critic_opt = None  # built on first use: see actor_opt
         shape_obs, shape_act = (c.n_points, 3), (c.k, 3)
         self.buffer = ReplayBuffer(c.buffer_size, shape_obs, shape_act, store_next=c.gamma > 0)
         self.noise = OrnsteinUhlenbeckNoise(shape_act, c.ou_theta, c.ou_sigma, 0.0, c.ou_dt, c.noise_decay)
@@ -101,6 +99,23 @@ class DDPG:
         self._env_rng_state: str | None = None
         self._env = None
         self._last_actor_loss = float("nan")
+
+    @property
+    def actor_opt(self) -> "torch.optim.Adam":
+        """Adam of the actor, built when first used: inference never builds one (building an
+        optimizer imports torch._dynamo, 1.5-2 s of a `place` otherwise 0.2 ms of work)."""
+        if self._actor_opt is None:
+            self._actor_opt = torch.optim.Adam(list(self.nets.actor_parameters()), lr=self.config.actor_lr)
+        return self._actor_opt
+
+    @property
+    def critic_opt(self) -> "torch.optim.Adam":
+        """Adam of the critic, built when first used (see :attr:`actor_opt`)."""
+        if self._critic_opt is None:
+            c = self.config
+            self._critic_opt = torch.optim.Adam(list(self.nets.critic_parameters()), lr=c.critic_lr,
+                                                weight_decay=c.critic_weight_decay)
+        return self._critic_opt
 
     # --- acting -----------------------------------------------------------------------------
 
