@@ -402,13 +402,33 @@ def _find_outer(vehicle: Vehicle, geometry) -> tuple[np.ndarray, np.ndarray]:
         sign[hit_faces] = np.where(dots < 0.0, -1.0, 1.0)
         seen[hit_faces] = True
 
-    def above_ground(idx: np.ndarray, d: np.ndarray) -> np.ndarray:
+    def exit_above_ground(idx: np.ndarray, d: np.ndarray) -> np.ndarray:
         """(len(idx), k) bool: whether the viewer (where each ray meets the viewer sphere) is above
         the ground. d : (len(idx), k, 3) or (k, 3) directions."""
-        b = np.einsum("ij,ikj->ik", rel[idx], d) if d.ndim == 3 else rel[idx] @ d.T
-        t_exit = -b + np.sqrt(np.maximum(b * b - c[idx, None], 0.0))
-        dz = d[..., 2] if d.ndim == 3 else d[None, :, 2]
-        return points[idx, 2, None] + t_exit * dz >= 0.0
+        b = np.einsum("ij,ikj->ik", rel32[idx], d.astype(np.float32)) if d.ndim == 3 else rel32[idx] @ d.T.astype(np.float32)
+        t_exit = -b + np.sqrt(np.maximum(b * b - c32[idx, None], np.float32(0.0)))
+        dz = (d[..., 2] if d.ndim == 3 else d[None, :, 2]).astype(np.float32)
+        return points32[idx, 2, None] + t_exit * dz >= 0.0
+
+    # float32 (a micrometre at 10 m): whether a viewer sits above the ground needs no more, and
+    # these (samples x directions) arrays are the largest of the search
+    rel32, c32 = rel.astype(np.float32), c.astype(np.float32)
+    grounded = bool((points[:, 2] >= 0.0).all())
+
+    def above_ground(idx: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """exit_above_ground, computed only for rays that go down: one from a point at or above
+        the ground along dz >= 0 leaves the sphere above it (half the work of a large mesh)."""
+        if not grounded:
+            return exit_above_ground(idx, d)
+        if d.ndim == 3:
+            out = np.ones(d.shape[:2], dtype=bool)
+            rows = np.flatnonzero((d[..., 2] < 0.0).any(axis=1))
+            out[rows] = exit_above_ground(idx[rows], d[rows])
+            return out
+        out = np.ones((len(idx), len(d)), dtype=bool)
+        down = np.flatnonzero(d[:, 2] < 0.0)
+        out[:, down] = exit_above_ground(idx, d[down])
+        return out
 
     # First each sample's own normal, both ways: most outer faces get out at once.
     active = np.arange(len(points))
