@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
 import os
 from pathlib import Path
 
@@ -49,3 +51,24 @@ def box_mounts(k: int) -> list[Mount]:
     if k == 1:
         return [Mount(0.0, 0.0, 1.835)]
     return [Mount(float(x), float(y), 1.835) for x, y in spots[:k]]
+
+
+def _spin(core: int | None) -> None:
+    if core is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {core})
+    while True:  # a busy process: what an unrelated job on one core looks like to us
+        pass
+
+
+@contextlib.contextmanager
+def busy_core(core: int | None = 0):
+    """A process of our own spinning on one core (``core``; None: unpinned) for the block."""
+    if core is not None and hasattr(os, "sched_getaffinity") and core not in os.sched_getaffinity(0):
+        core = min(os.sched_getaffinity(0))
+    proc = multiprocessing.get_context("spawn").Process(target=_spin, args=(core,), daemon=True)
+    proc.start()
+    try:
+        yield proc.pid
+    finally:
+        proc.terminate()
+        proc.join(5)

@@ -119,7 +119,7 @@ def test_vehicle_sets_and_the_seeded_split(tmp_path):
     (tmp_path / "meshes" / "manifest.csv").write_text(
         "path,label,class,format,scale_to_m,up_axis,length_axis\ncar/a.obj,a,car,obj,0.01,+z,y\n")
     (spec,) = resolve_vehicles(str(tmp_path / "meshes"))
-    assert spec.spec.endswith("car/a.obj") and dict(spec.options) == {"scale": 0.01, "up": "+z", "forward": "+y"}
+    assert spec.spec.endswith("car/a.obj") and dict(spec.options) == {"scale": 0.01, "up": "+z", "forward": "y"}
     mixed = resolve_vehicles(f"library,{tmp_path / 'meshes'},box,vehicle.audi.a2")  # a2 is in the library already
     assert len(mixed) == 36 and mixed[:34] == lib and mixed[34] == spec and mixed[35].spec == "box"
     with pytest.raises(InputError):

@@ -33,7 +33,7 @@ from .vehicle import Vehicle
 
 log = logging.getLogger(__name__)
 
-IMPORTER_VERSION = 1
+IMPORTER_VERSION = 2
 """Bumped when the processing changes, so stale cache entries are not reused."""
 
 FORMATS = {".obj": "obj", ".stl": "stl", ".ply": "ply", ".off": "off", ".glb": "glb", ".gltf": "gltf", ".dae": "dae"}
@@ -72,7 +72,8 @@ class ImportOptions:
     up: str | None = None
     """Mesh axis that points up, e.g. ``+z`` or ``+y``."""
     forward: str | None = None
-    """Mesh axis that points forward, e.g. ``+x`` or ``-y``."""
+    """Mesh axis that points forward, e.g. ``+x`` or ``-y``; an axis alone (``y``) gets its sign
+    from the body's shape (:mod:`lidarplace.orientation`)."""
 
     def to_dict(self) -> dict:
         return {"scale": self.scale, "units": self.units, "up": self.up, "forward": self.forward}
@@ -93,7 +94,9 @@ def import_mesh(
     path : OBJ, STL, PLY, OFF, GLB, GLTF or DAE file.
     scale : metres per mesh unit; or units : ``mm``, ``cm``, ``m``, ``in`` (``ft``); neither: guessed.
     up, forward : mesh axes (``+x``, ``-y``, ...). up defaults to ``+z`` (``+y`` for glTF, the
-    file's ``<up_axis>`` for COLLADA); forward defaults to the longest horizontal extent, with a warning.
+    file's ``<up_axis>`` for COLLADA); forward defaults to the longest horizontal extent, with a warning;
+    without a sign (``y``, or no forward at all) the front is guessed from the body's shape
+    (:func:`lidarplace.orientation.guess_forward`), with a warning naming the confidence.
     cache : reuse / store the processed mesh in the cache directory.
 
     The result: vertices (n, 3) float64 metres, x forward, y left, z up, ground at z = 0, centred on
@@ -167,8 +170,10 @@ def _check_options(path: Path, scale, units, up, forward) -> ImportOptions:
     if up is not None:
         up = axis_name(parse_axis(up, "up axis"))
     if forward is not None:
+        signed = str(forward).strip()[:1] in "+-"
         forward = axis_name(parse_axis(forward, "forward axis"))
-    if up is not None and forward is not None and up[1] == forward[1]:
+        forward = forward if signed else forward[1]  # an axis alone: its sign is guessed from the shape
+    if up is not None and forward is not None and up[-1] == forward[-1]:
         raise InputError(f"{path}: up {up} and forward {forward} must be different axes")
     return ImportOptions(scale, units, up, forward)
 
@@ -410,10 +415,12 @@ def _normalise(path: Path, fmt: str, vertices: np.ndarray, faces: np.ndarray, op
     up_name = opts.up or declared.up or "+z"
     up = parse_axis(up_name)
     extent = np.ptp(vertices, axis=0)
+    signed = opts.forward is not None and opts.forward[:1] in "+-"
     if opts.forward is not None:
         forward = parse_axis(opts.forward)
         if abs(forward @ up) > 0.5:
             raise InputError(f"{path}: forward {opts.forward} is along the up axis {up_name}; give --up as well")
+        why = f"--forward {opts.forward}"
     else:
         horizontal = [i for i in range(3) if up[i] == 0]
         i = max(horizontal, key=lambda a: extent[a])
@@ -421,14 +428,11 @@ def _normalise(path: Path, fmt: str, vertices: np.ndarray, faces: np.ndarray, op
         forward[i] = 1.0
         j = horizontal[0] if horizontal[1] == i else horizontal[1]
         close = extent[j] > 0.9 * extent[i]
-        assumed.append(
-            f"assumed forward = {axis_name(forward)} (the longest horizontal extent"
-            + (f", only {extent[i] / max(extent[j], 1e-300):.2f}x the other: check it" if close else "")
-            + f"); if the vehicle faces the other way pass --forward {axis_name(-forward)}"
-        )
-    left = np.cross(up, forward)
-    rotation = np.stack([forward, left, up])  # rows: our x, y, z in mesh coordinates; det = +1
-    vertices = vertices @ rotation.T
+        why = "the longest horizontal extent" + (
+            f", only {extent[i] / max(extent[j], 1e-300):.2f}x the other: check it" if close else "")
+    vertices, forward, guess, note = _orient(vertices, faces, up, forward, signed)
+    if note:
+        assumed.append(note if signed else f"assumed forward = {axis_name(forward)} ({why}; {note})")
     lwh = np.ptp(vertices, axis=0)
     if opts.up is None and declared.up is None and lwh[2] > lwh[0]:
         assumed.append(f"the mesh is taller ({lwh[2]:.4g}) than long ({lwh[0]:.4g}) with +z up: "
@@ -460,10 +464,44 @@ def _normalise(path: Path, fmt: str, vertices: np.ndarray, faces: np.ndarray, op
         "units": unit_note,
         "up": up_name,
         "forward": axis_name(forward),
+        "forward_guess": {"sign": guess.sign, "confidence": round(guess.confidence, 3), **guess.cues},
         "assumed": assumed,
         **cleaned,
     }
     return Vehicle(path.stem, vertices, faces, source=str(path), meta=meta)
+
+
+def _orient(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray, forward: np.ndarray, signed: bool):
+    """Turn the mesh to our axes with ``forward`` as +x, its sign guessed from the body's shape
+    (:mod:`lidarplace.orientation`) unless the user gave it (``signed``).
+
+    Returns the turned vertices, the forward axis used, the guess, and a note: what was assumed
+    (an unsigned axis), or a warning when a signed axis and a confident guess disagree ('' when
+    there is nothing to say)."""
+    from .orientation import guess_forward
+
+    def turn(fwd: np.ndarray) -> np.ndarray:
+        rotation = np.stack([fwd, np.cross(up, fwd), up])  # rows: our x, y, z in mesh coordinates; det = +1
+        return vertices @ rotation.T
+
+    turned = turn(forward)
+    guess = guess_forward(turned, faces)
+    other = axis_name(-forward)
+    if signed:
+        if guess.sign < 0 and guess.confidence >= 0.5:
+            return turned, forward, guess, (f"forward {axis_name(forward)} was given, but the body looks turned "
+                                            f"round (front at {other}, confidence {guess.confidence:.2f}: "
+                                            f"{guess.describe()}); check --forward")
+        return turned, forward, guess, ""
+    if guess.weak:
+        return turned, forward, guess, (f"which end is the front is unclear from the shape (confidence "
+                                        f"{guess.confidence:.2f}); if it faces the other way pass --forward {other}")
+    if guess.sign < 0:
+        forward = -forward
+        turned = turn(forward)
+        guess = guess_forward(turned, faces)
+    return turned, forward, guess, (f"its sign from the shape: the front at {axis_name(forward)}, confidence "
+                                    f"{guess.confidence:.2f}: {guess.describe()}")
 
 
 def guess_scale(lwh: np.ndarray, declared: float | None = None) -> tuple[float, str, str]:

@@ -133,3 +133,32 @@ def parse_budget(text: str | None, option: str):
         if message.startswith("--budget"):
             message = option + message[len("--budget"):]
         raise InputError(message) from None
+
+
+def overlapping_bodies(mounts, model) -> tuple[int, int, float] | None:
+    """The first pair (i, j, distance in metres; 0-based) of sensors whose bodies (vertical
+    cylinders of the model's body_diameter x body_height about the optical centres) overlap, or None."""
+    import numpy as np
+
+    if len(mounts) < 2 or model.body_diameter <= 0 or model.body_height <= 0:
+        return None
+    p = np.array([m.position for m in mounts], dtype=np.float64)
+    flat = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    rise = np.abs(p[:, None, 2] - p[None, :, 2])
+    clash = (flat < model.body_diameter) & (rise < model.body_height)
+    clash[np.tril_indices(len(p))] = False
+    if not clash.any():
+        return None
+    i, j = (int(v) for v in np.argwhere(clash)[0])
+    return i, j, float(np.linalg.norm(p[i] - p[j]))
+
+
+def refuse_overlapping_bodies(mounts, model) -> None:
+    """InputError when two sensors sit closer than their bodies allow (no such placement exists)."""
+    from ..errors import InputError
+
+    pair = overlapping_bodies(mounts, model)
+    if pair is not None:
+        i, j, distance = pair
+        raise InputError(f"--at: sensors {i + 1} and {j + 1} are {distance:.3f} m apart, closer than their bodies "
+                         f"({model.body_diameter:g} m wide, {model.body_height:g} m high) allow")

@@ -43,7 +43,7 @@ def evaluate(
     from ..evaluate import Evaluator, MetricSpec
     from ..lidar import Mount, get_lidar
     from ..runio import check_out_dir, to_json
-    from .common import command_line, run_folder
+    from .common import command_line, refuse_overlapping_bodies, run_folder
 
     if out is not None:
         check_out_dir(out)
@@ -58,6 +58,7 @@ def evaluate(
         except ValueError:
             raise InputError(f"--sector {item!r}: expected NAME=WEIGHT") from None
     model = get_lidar(lidar)
+    refuse_overlapping_bodies(mounts, model)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
                    MetricSpec(weighting, threshold, tuple(sorted(sectors.items()))), backend)

@@ -201,6 +201,7 @@ def place(
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     with run_folder(out, command_line()) if out is not None else contextlib.nullcontext():
         placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
+        _warn_overlap(placed)
         data = {
             "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
             "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
@@ -223,6 +224,20 @@ def place(
         typer.echo(to_json(data))
         return
     _print_place(data)
+
+
+def _warn_overlap(placed: dict) -> None:
+    """The policy's own answer is not refused, but two sensors on one spot are said out loud."""
+    import logging
+
+    from .common import overlapping_bodies
+
+    pair = overlapping_bodies(placed["mounts"], placed["env"].lidar)
+    if pair is not None:
+        i, j, distance = pair
+        logging.getLogger("lidarplace").warning(
+            "the policy put sensors %d and %d %.3f m apart, closer than their bodies allow: the placement is not "
+            "buildable as it stands (try --refine)", i + 1, j + 1, distance)
 
 
 def _print_place(data: dict) -> None:

@@ -85,7 +85,7 @@ def vehicles_in_dir(path: Path) -> list[VehicleSpec]:
                 opts["up"] = row["up_axis"].strip()
             if row.get("length_axis"):
                 axis = row["length_axis"].strip()
-                opts["forward"] = axis if axis[:1] in "+-" else "+" + axis
+                opts["forward"] = axis  # an axis without a sign: the importer guesses the front from the shape
             out.append(VehicleSpec(str(path / row["path"]), tuple(sorted(opts.items()))))
         return out
     files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
