@@ -186,7 +186,11 @@ def optimize(
     )
     totals = {m: config.budget_of(m).evaluations for m in methods}
     reporter = _Silent() if (no_progress or json_out) else _RichProgress(totals)
-    with reporter:
+    import contextlib
+
+    from .common import command_line, run_folder
+
+    with run_folder(out, command_line()) if out is not None else contextlib.nullcontext(), reporter:
         result = run_optimize(config, out, vehicle=veh, progress=reporter)
     if json_out:
         slim = {key: value for key, value in result.items() if key != "vehicle"}

@@ -70,6 +70,16 @@ def train(
     con.print(f"policy: {Path(out) / 'policy.pt'}   curve: {Path(out) / 'curve.png'}   TensorBoard: {Path(out) / 'tensorboard'}")
 
 
+def _checkpoint_step(path: Path) -> int | None:
+    """The step a checkpoint resumes from (what the interrupted run saved), or None."""
+    try:
+        import torch
+
+        return int(torch.load(path, map_location="cpu", weights_only=True)["steps"])
+    except Exception:  # no checkpoint, or one cut short by the interruption itself
+        return None
+
+
 def _merge_option(ctx: typer.Context, changes: dict, option: str, name: str, value) -> None:
     """A command option into the agent config's ``changes`` unless --set named the field; both
     given and disagreeing is refused (neither silently wins)."""
@@ -118,8 +128,9 @@ def _train_reporting(out: Path, cfg, progress: bool) -> dict:
     try:
         result = run_train(out, cfg, progress=progress and interactive(), on_step=on_step)
     except KeyboardInterrupt:
-        if seen["last"] is not None:
-            raise Interrupted(f"interrupted at step {seen['last']}; run the same command to resume") from None
+        saved = _checkpoint_step(Path(out) / "checkpoint.pt")
+        if saved is not None and (seen["last"] is not None or had_checkpoint):
+            raise Interrupted(f"interrupted at step {saved}; run the same command to resume") from None
         if had_checkpoint:
             raise Interrupted("interrupted before training went on; run the same command to resume") from None
         raise Interrupted("interrupted before the first step; nothing to resume") from None

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InputError
 from ..evaluate import Evaluator, MetricSpec
 from ..occupancy import Cylinder
-from ..runio import read_json, to_json, vehicle_record, write_json_atomic, write_run
+from ..runio import begin_run, read_json, to_json, vehicle_record, write_json_atomic, write_run
 from ..vehicle import Vehicle, load_vehicle
 from . import METHODS, default_budget, finish, full_evaluator, make_optimizer
 from .base import Budget, drive
@@ -142,7 +142,7 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
     if out is not None:
         if out.exists() and not out.is_dir():
             raise InputError(f"--out {out}: exists and is not a directory")
-        write_json_atomic(out / "config.json", config_dict)
+        begin_run(out, config_dict)  # a result.json of other settings moves aside: the folder agrees with itself
     evaluator = Evaluator(vehicle, space.model_types[0], config.cylinder, config.metric, config.backend)
     cache_path = None
     if out is not None:

@@ -28,7 +28,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..runio import atomic_path, read_json, write_json_atomic, write_run
+from ..runio import atomic_path, begin_run, read_json, write_run
 from ..vehicle import Vehicle, load_vehicle
 from .config import DDPGConfig
 
@@ -302,7 +302,7 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
               "holdout_vehicles": [s.to_dict() for s in held_specs]}
 
     if checkpoint.is_file():
-        old = read_json(out / "config.json") if (out / "config.json").is_file() else None
+        old = read_json(out / "config.json", kind=dict) if (out / "config.json").is_file() else None
         if old is not None:
             bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every",
                            "eval_vehicles", "keep")
@@ -316,7 +316,7 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         log.info("resuming %s at step %d of %d", out, agent.steps, cfg.steps)
     else:
         agent = None
-    write_json_atomic(out / "config.json", config)
+    begin_run(out, config)  # a result.json of other settings moves aside: the folder agrees with itself
 
     env = make_env(train_specs, cfg)
     if agent is None:
