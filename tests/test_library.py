@@ -256,3 +256,20 @@ def test_variant_names_cycle_through_their_bases():
     assert len(set(names)) == 5 and library.parse_variant(names[0])[1] == 200_000
     with pytest.raises(InputError, match="at least one library blueprint"):
         library.variant_names(["box"], 1, seed=0)
+
+
+def test_a_callers_meta_change_does_not_reach_the_next_get():
+    """Issue 12: setting meta["class"] on a library vehicle leaked into the next get."""
+    first = library.get("vehicle.audi.tt")
+    original = first.meta["class"]
+    first.meta["class"] = "spaceship"
+    assert library.get("vehicle.audi.tt").meta["class"] == original != "spaceship"
+    from lidarplace.vehicle import load_vehicle
+
+    assert load_vehicle("vehicle.audi.tt").meta["class"] == original
+
+
+def test_a_variant_of_the_box_names_the_box():
+    with pytest.raises(InputError, match="the test box has no variants") as info:
+        library.get("variant:box:1")
+    assert "did you mean box" not in str(info.value)

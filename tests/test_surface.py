@@ -240,3 +240,22 @@ def test_real_mesh_outer_surface_excludes_the_interior(mesh_dir):
     assert c.counts()["roof"] > 100 and c.counts()["left"] > 100
     pts = S.surface_points(v, 5000, np.random.default_rng(0))
     assert pts.shape == (5000, 3)
+
+
+def test_cached_candidates_and_outer_surface_are_read_only():
+    """Issue 12: writing into a cached result would change what the next caller gets."""
+    from lidarplace.surface import mount_candidates, outer_surface
+    from lidarplace.vehicle import Vehicle
+
+    cands = mount_candidates(Vehicle.box(), 0.5)
+    with pytest.raises(ValueError):
+        cands.points[0, 2] = 99.0
+    with pytest.raises(ValueError):
+        cands.regions[0] = "boot"
+    with pytest.raises(ValueError):
+        outer_surface(Vehicle.box()).faces[0] = 0
+    fresh = mount_candidates(Vehicle.box(), 0.5)
+    # the box's roof is at z = 1.8 and every candidate lies on its surface (by hand)
+    roof = fresh.points[fresh.regions == "roof"]
+    assert len(roof) and np.allclose(roof[:, 2], 1.8)
+    assert fresh.points[:, 2].max() == pytest.approx(1.8)

@@ -14,7 +14,8 @@ along the length, in 40 slices) say where the front is, each positive when the f
   beyond the roof on each side.
 
 The score is their mean (each scaled to about +-1), in [-1, 1]; its size is the confidence. On
-the 34 library vehicles it is positive for all (the box: 0); a pickup's bed and a fire truck's
+the 34 library vehicles it is never confidently wrong and confident for 20 (saloons and coupes,
+whose boot lid sits near the bonnet's height, are weak; the box: 0); a pickup's bed and a fire truck's
 ladder leave it near 0, and the importer then warns instead of guessing.
 """
 
