@@ -320,14 +320,14 @@ def hold_run_folder(out: str | Path, command: str = "lidarplace", option: str = 
         raise InputError(f"{option} {out}: in use by {first}; wait for it to finish or use another --out") from None
     except OSError as exc:
         raise InputError(f"{option} {out}: cannot lock the folder ({exc.strerror})") from None
-    config = out / "config.json"
-    config_before = config.read_bytes() if config.is_file() else None
+    kept = {name: (out / name).read_bytes() for name in _PAIR if (out / name).is_file()}
+    names_before = {p.name for p in out.iterdir()}
     try:
         write_json_atomic(owner, {"pid": os.getpid(), "command": command,
                                   "started": datetime.datetime.now().isoformat(timespec="seconds")})
         yield out
     except InputError:
-        _restore(out, config, config_before)
+        _restore(out, kept, names_before)
         raise
     finally:
         owner.unlink(missing_ok=True)
@@ -338,12 +338,21 @@ def hold_run_folder(out: str | Path, command: str = "lidarplace", option: str = 
             shutil.rmtree(out, ignore_errors=True)
 
 
-def _restore(out: Path, config: Path, config_before: bytes | None) -> None:
-    """After bad input: config.json back as it was (or gone when it was not there)."""
-    if config_before is not None:
-        if not config.is_file() or config.read_bytes() != config_before:
-            write_text_atomic(config, config_before.decode("utf-8"))
-        return
-    leftovers = {p.name for p in out.iterdir()} - {LOCK_NAME, LOCK_NAME + ".json", "config.json"}
-    if not leftovers:  # nothing else was written: the config.json alone describes no run
-        config.unlink(missing_ok=True)
+_PAIR = ("config.json", "result.json")
+_SUPERSEDED = ("config.superseded.json", "result.superseded.json")
+
+
+def _restore(out: Path, kept: dict[str, bytes], names_before: set[str]) -> None:
+    """After bad input: config.json and result.json back as they were, a pair :func:`begin_run`
+    moved aside put back, and a config.json that describes no run (nothing else was written) gone."""
+    for name in _SUPERSEDED:
+        if name not in names_before:
+            (out / name).unlink(missing_ok=True)
+    for name, data in kept.items():
+        if not (out / name).is_file() or (out / name).read_bytes() != data:
+            with atomic_path(out / name) as tmp:
+                tmp.write_bytes(data)
+    if "config.json" not in kept:
+        leftovers = {p.name for p in out.iterdir()} - names_before - {LOCK_NAME, LOCK_NAME + ".json", "config.json"}
+        if not leftovers:
+            (out / "config.json").unlink(missing_ok=True)
