@@ -150,7 +150,9 @@ def test_deterministic_builds():
     np.testing.assert_array_equal(first.vertices, second.vertices)
     np.testing.assert_array_equal(first.faces, second.faces)
     assert first.key == second.key
-    assert library.get(name) is second  # cached
+    again = library.get(name)
+    assert np.shares_memory(again.vertices, second.vertices) and np.shares_memory(again.faces, second.faces)  # cached
+    assert again.meta is not second.meta  # each caller its own meta (issue 12)
 
 
 def test_shapes_differ_between_styles():
@@ -174,7 +176,8 @@ def test_unknown_names_raise_input_error():
 
 
 def test_load_vehicle_finds_library_names():
-    assert load_vehicle("vehicle.audi.etron") is library.get("vehicle.audi.etron")
+    a, b = load_vehicle("vehicle.audi.etron"), library.get("vehicle.audi.etron")
+    assert a.key == b.key and a.name == b.name and np.shares_memory(a.vertices, b.vertices)
 
 
 def _roof_corners(v: Vehicle, inset: float = 0.15) -> list[tuple[float, float, float]]:
@@ -253,3 +256,20 @@ def test_variant_names_cycle_through_their_bases():
     assert len(set(names)) == 5 and library.parse_variant(names[0])[1] == 200_000
     with pytest.raises(InputError, match="at least one library blueprint"):
         library.variant_names(["box"], 1, seed=0)
+
+
+def test_a_callers_meta_change_does_not_reach_the_next_get():
+    """Issue 12: setting meta["class"] on a library vehicle leaked into the next get."""
+    first = library.get("vehicle.audi.tt")
+    original = first.meta["class"]
+    first.meta["class"] = "spaceship"
+    assert library.get("vehicle.audi.tt").meta["class"] == original != "spaceship"
+    from lidarplace.vehicle import load_vehicle
+
+    assert load_vehicle("vehicle.audi.tt").meta["class"] == original
+
+
+def test_a_variant_of_the_box_names_the_box():
+    with pytest.raises(InputError, match="the test box has no variants") as info:
+        library.get("variant:box:1")
+    assert "did you mean box" not in str(info.value)

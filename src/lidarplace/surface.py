@@ -36,6 +36,7 @@ from .outer import (
     _face_geometry,
     classify,
     outer_faces,
+    read_only,
     outer_surface,
     viewer_radius,
 )
@@ -79,6 +80,9 @@ class Candidates:
     """(n,) str: region of each point (one of REGIONS)."""
     faces: np.ndarray
     """(n,) int64: the face each point lies on."""
+
+    def __post_init__(self) -> None:
+        read_only(self.points, self.normals, self.regions, self.faces)  # shared through the cache
 
     def __len__(self) -> int:
         return len(self.points)

@@ -42,11 +42,17 @@ def evaluate(
     from ..errors import InputError
     from ..evaluate import Evaluator, MetricSpec
     from ..lidar import Mount, get_lidar
-    from ..runio import to_json, vehicle_record, write_run
+    from ..runio import check_out_dir, to_json
+    from .common import command_line, refuse_overlapping_bodies, run_folder
 
+    if out is not None:
+        check_out_dir(out)
+    elif plot:
+        raise InputError("--plot needs --out RUN_DIR to write the figures into")
     mounts = [Mount.parse(a) for a in at]
     sectors = _parse_sectors(sector or [])
     model = get_lidar(lidar)
+    refuse_overlapping_bodies(mounts, model)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
                    MetricSpec(weighting, threshold, tuple(sorted(sectors.items()))), backend)
@@ -56,22 +62,12 @@ def evaluate(
     if multires:
         data["multires"] = ev.multires(mounts)
     if out is not None:
-        config = {"command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
-                  "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
-                  "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
-                  "backend": backend, "seed": seed}
-        record = vehicle_record(veh, import_options(scale, units, up, forward))
-        write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
-                                "visibility": result.visibility.astype(int).tolist()})
-        if plot:
-            from ..evaluate import next_sensor_map
-            from ..report.figures import evaluation_figures, progress_bar
-
-            with progress_bar("one more sensor at each candidate", not no_progress) as update:
-                next_sensor = next_sensor_map(ev, result, progress=update)
-            evaluation_figures(veh, result, out, next_sensor=next_sensor)
-    elif plot:
-        raise InputError("--plot needs --out RUN_DIR to write the figures into")
+        with run_folder(out, command_line()):
+            _write_run(out, veh, ev, result, data, plot, no_progress, config={
+                "command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
+                "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
+                "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
+                "backend": backend, "seed": seed})
     if json_out:
         typer.echo(to_json(data))
         return
@@ -90,6 +86,22 @@ def _parse_sectors(items: list[str]) -> dict[str, float]:
         except ValueError:
             raise InputError(f"--sector {item!r}: expected NAME=WEIGHT") from None
     return sectors
+
+
+def _write_run(out, veh, ev, result, data: dict, plot: bool, no_progress: bool, config: dict) -> None:
+    """config.json, result.json and (``plot``) the figures into the run folder ``out``."""
+    from ..runio import vehicle_record, write_run
+
+    record = vehicle_record(veh, config["import"])
+    write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
+                            "visibility": result.visibility.astype(int).tolist()})
+    if plot:
+        from ..evaluate import next_sensor_map
+        from ..report.figures import evaluation_figures, progress_bar
+
+        with progress_bar("one more sensor at each candidate", not no_progress) as update:
+            next_sensor = next_sensor_map(ev, result, progress=update)
+        evaluation_figures(veh, result, out, next_sensor=next_sensor)
 
 
 def _print_table(data: dict) -> None:
