@@ -239,9 +239,14 @@ PRESET_NAMES = ("thesis", "carla-default", "vlp16", "hdl32e", "hdl64e", "os1-64"
 
 
 def get_lidar(name_or_model: str | LidarModel) -> LidarModel:
-    """A preset by name (``thesis``, ``carla-default``, ``vlp16``, ...), or the model itself."""
+    """A preset by name (``thesis``, ``carla-default``, ``vlp16``, ...), CARLA attributes
+    (``carla:channels=64,range=100,...`` or a JSON file of them, see carla_lidar.py), or the model itself."""
     if isinstance(name_or_model, LidarModel):
         return name_or_model
+    if name_or_model.startswith("carla:") or name_or_model.lower().endswith(".json"):  # CARLA attributes
+        from .carla_lidar import lidar_from_spec
+
+        return lidar_from_spec(name_or_model)
     presets = _presets()
     try:
         return presets[name_or_model]

@@ -9,16 +9,19 @@ import typer
 from . import app
 from .common import (
     BackendOpt, ThresholdOpt, WeightingOpt,
-    CellOpt, ForwardOpt, HeightOpt, JsonOpt, LidarOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt, UnitsOpt,
-    UpOpt, VehicleOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
+    CellOpt, ForwardOpt, HeightOpt, JsonOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt, UnitsOpt,
+    UpOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
 )
+from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOpt, RigOriginOpt
 
 
 @app.command()
 def evaluate(
-    at: Annotated[list[str], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor.")],
-    vehicle: VehicleOpt = "box",
-    lidar: LidarOpt = "thesis",
+    at: Annotated[Optional[list[str]], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor.")] = None,
+    rig: RigOpt = None,
+    rig_origin: RigOriginOpt = None,
+    vehicle: MaybeVehicleOpt = None,
+    lidar: MaybeLidarOpt = None,
     weighting: WeightingOpt = "base2",
     threshold: ThresholdOpt = 1,
     sector: Annotated[Optional[list[str]], typer.Option("--sector", help="Sector weight NAME=W (front, left, back, right); repeatable.")] = None,
@@ -44,7 +47,20 @@ def evaluate(
     from ..lidar import Mount, get_lidar
     from ..runio import to_json, vehicle_record, write_run
 
-    mounts = [Mount.parse(a) for a in at]
+    if rig is not None:  # a rig file: its mounts, models and vehicle (issue 13)
+        if at:
+            raise InputError("give the sensors with --at or with --rig, not both")
+        from .rigopts import rig_input
+
+        given = rig_input(rig, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
+        mounts, model, veh, vehicle = list(given.mounts), list(given.lidars), given.vehicle, given.vehicle_spec
+        opts = given.import_options
+    elif not at:
+        raise InputError("no sensors: give --at X,Y,Z[,ROLL,PITCH,YAW] once per sensor, or --rig FILE")
+    else:
+        vehicle, lidar = vehicle or "box", lidar or "thesis"
+        mounts = [Mount.parse(a) for a in at]
+        opts = import_options(scale, units, up, forward)
     sectors = {}
     for item in sector or []:
         name, _, w = item.partition("=")
@@ -52,8 +68,9 @@ def evaluate(
             sectors[name.strip()] = float(w)
         except ValueError:
             raise InputError(f"--sector {item!r}: expected NAME=WEIGHT") from None
-    model = get_lidar(lidar)
-    veh = load_vehicle_cli(vehicle, scale, units, up, forward)
+    if rig is None:
+        model = get_lidar(lidar)
+        veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
                    MetricSpec(weighting, threshold, tuple(sorted(sectors.items()))), backend)
     result = ev.evaluate(mounts, occlude_bodies=not no_bodies)
@@ -62,11 +79,13 @@ def evaluate(
     if multires:
         data["multires"] = ev.multires(mounts)
     if out is not None:
-        config = {"command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
+        config = {"command": "evaluate", "vehicle": vehicle, "at": at, "rig": None if rig is None else str(rig),
+                  "rig_origin": rig_origin,
+                  "lidar": [m.to_dict() for m in model] if isinstance(model, list) else model.to_dict(),
                   "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
-                  "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
+                  "cylinder": ev.cylinder.to_dict(), "import": opts,
                   "backend": backend, "seed": seed}
-        record = vehicle_record(veh, import_options(scale, units, up, forward))
+        record = vehicle_record(veh, opts)
         write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
                                 "visibility": result.visibility.astype(int).tolist()})
         if plot:
