@@ -9,9 +9,10 @@ import typer
 from . import app
 from .common import (
     BackendOpt, ThresholdOpt, WeightingOpt,
-    CellOpt, ForwardOpt, HeightOpt, JsonOpt, LidarOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt,
-    UnitsOpt, UpOpt, VehicleOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
+    CellOpt, ForwardOpt, HeightOpt, JsonOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt,
+    UnitsOpt, UpOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
 )
+from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOpt, RigOriginOpt
 
 
 def _floats(text: str | None, n: int, what: str) -> tuple[float, ...] | None:
@@ -109,10 +110,13 @@ class _Silent:
 
 @app.command()
 def optimize(
-    vehicle: VehicleOpt = "box",
-    k: Annotated[int, typer.Option("--k", "-k", help="Number of sensors.")] = 4,
+    vehicle: MaybeVehicleOpt = None,
+    k: Annotated[Optional[int], typer.Option("--k", "-k", help="Number of sensors (default 4, or the rig's).")] = None,
     method: Annotated[str, typer.Option("--method", "-m", help="random, greedy, ga, cmaes, milp, a comma list, or all.")] = "all",
-    lidar: LidarOpt = "thesis",
+    lidar: MaybeLidarOpt = None,
+    rig: RigOpt = None,
+    keep: Annotated[Optional[str], typer.Option("--keep", help="With --rig: sensors held where they are, e.g. 1,3 (1-based); the others move.")] = None,
+    rig_origin: RigOriginOpt = None,
     region: Annotated[Optional[list[str]], typer.Option("--region", "-r", help="Mount region(s): roof (default), bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all; repeatable or comma list.")] = None,
     spacing: Annotated[float, typer.Option("--spacing", help="Candidate grid spacing, metres.")] = 0.05,
     budget: Annotated[Optional[str], typer.Option("--budget", "-b", help="Per method: N evaluations, Ns seconds, or N,Ns (default: 20000; greedy until done; MILP 60 s).")] = None,
@@ -162,7 +166,14 @@ def optimize(
         raise InputError(f"unknown method {bad[0]!r}; known: {', '.join(METHODS)} or all")
     regions = _list(region) or ["roof"]
     region_cfg = None if regions == ["all"] else tuple(regions)
-    lidars = _list([lidar])
+    rig_fields = _rig_start(rig, keep, k, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
+    veh = rig_fields.pop("vehicle", None)
+    if rig is not None:
+        k, vehicle, lidar = len(rig_fields["start"]), rig_fields.pop("vehicle_spec"), rig_fields.pop("lidar")
+    k, vehicle = 4 if k is None else k, vehicle or "box"
+    from ..carla_lidar import split_lidar_list
+
+    lidars = split_lidar_list(lidar or "thesis") if isinstance(lidar, str) else [lidar]
     if not lidars:
         raise InputError("--lidar: give a preset name")
     box_values = _floats(box, 6, "--box")
@@ -176,13 +187,13 @@ def optimize(
         yaw_bounds=_floats(yaw, 2, "--yaw") or (0.0, 0.0),
         angle_step=angle_step,
     )
-    opts = import_options(scale, units, up, forward)
-    veh = load_vehicle_cli(vehicle, scale, units, up, forward)
+    opts = rig_fields.pop("import_options", None) if rig is not None else import_options(scale, units, up, forward)
+    veh = veh or load_vehicle_cli(vehicle, scale, units, up, forward)
     config = RunConfig(
         vehicle=vehicle, import_options=opts, space=space, methods=tuple(methods), budget=Budget.parse(budget),
         seed=seed, cylinder=cylinder_cli(radius, height, cell_size), metric=MetricSpec(weighting, threshold),
         backend=backend, layouts=() if no_layouts else RunConfig.__dataclass_fields__["layouts"].default,
-        options=_parse_options(option, time_limit), refine=refine,
+        options=_parse_options(option, time_limit), refine=refine, **rig_fields,
     )
     totals = {m: config.budget_of(m).evaluations for m in methods}
     reporter = _Silent() if (no_progress or json_out) else _RichProgress(totals)
@@ -195,6 +206,28 @@ def optimize(
         typer.echo(to_json(slim))
         return
     _print(result)
+
+
+def _rig_start(rig, keep, k, vehicle, lidar, opts, origin) -> dict:
+    """RunConfig's start/keep, and the rig's vehicle and models, from --rig/--keep; {} without a rig."""
+    from ..errors import InputError
+    from ..optimize import RunConfig
+    from .rigopts import parse_keep, rig_input
+
+    if rig is None:
+        if keep:
+            raise InputError("--keep needs --rig FILE: the sensors to keep are the rig's")
+        return {}
+    if not {"start", "keep"} <= set(RunConfig.__dataclass_fields__):
+        raise InputError("optimize --rig needs RunConfig.start/keep (the certification work), not in this build")
+    given = rig_input(rig, vehicle, lidar, opts, origin)
+    if k is not None and k != len(given.mounts):
+        raise InputError(f"--k {k}: the rig {rig} has {len(given.mounts)} sensors (leave --k out, or edit the rig)")
+    models = given.lidars
+    return {"start": tuple((m.x, m.y, m.z, m.roll, m.pitch, m.yaw) for m in given.mounts),
+            "keep": parse_keep(keep, len(given.mounts)), "vehicle_spec": given.vehicle_spec,
+            "lidar": models[0] if len(set(models)) == 1 else tuple(models), "vehicle": given.vehicle,
+            "import_options": given.import_options}
 
 
 def _print(result: dict) -> None:

@@ -9,14 +9,19 @@ import typer
 
 from . import app
 from .common import NoProgressOpt, SeedOpt, console
+from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOpt, RigOriginOpt
 
 
 @app.command()
 def report(
-    run_dir: Annotated[Path, typer.Argument(help="Run directory holding result.json (written by evaluate, optimize, rl ...).")],
+    run_dir: Annotated[Path, typer.Argument(help="Run directory holding result.json (written by evaluate, optimize, rl ...); with --rig, where the rig's evaluation is written.")],
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="HTML file to write (default RUN_DIR/report.html).")] = None,
     seed: SeedOpt = 0,
     no_progress: NoProgressOpt = False,
+    rig: RigOpt = None,
+    rig_origin: RigOriginOpt = None,
+    vehicle: MaybeVehicleOpt = None,
+    lidar: MaybeLidarOpt = None,
 ) -> None:
     """Write RUN_DIR/report.html: 3D view, figures and tables, from result.json alone (nothing is re-run)."""
     from ..report.html import write_report
@@ -24,6 +29,14 @@ def report(
 
     # seed: the report draws nothing at random; accepted so every command takes --seed.
     del seed
+    if rig is not None:  # score the rig into RUN_DIR first (issue 13), then report that run
+        from .evaluate import evaluate
+
+        evaluate(rig=rig, rig_origin=rig_origin, vehicle=vehicle, lidar=lidar, out=run_dir, no_progress=no_progress)
+    elif vehicle is not None or lidar is not None or rig_origin is not None:
+        from ..errors import InputError
+
+        raise InputError("--vehicle, --lidar and --rig-origin go with --rig (a run's report reads its result.json)")
     with progress_bar("writing the report", not no_progress) as update:
         path = write_report(run_dir, out)
         if update is not None:
