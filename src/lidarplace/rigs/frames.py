@@ -93,7 +93,8 @@ def find_axles(vehicle, band: float = 0.03, gap: float = 0.3) -> np.ndarray:
 
     A wheel touches the ground in a short patch right under its axle: vertices within ``band`` of
     the lowest point, grouped along x where they are more than ``gap`` apart, and kept where they
-    lie on both sides (a pair of wheels). The axle is the middle of each group's x extent.
+    lie on both sides (a pair of wheels) at least 10 cm inside the body's ends. The axle is the middle
+    of each group's x extent.
     """
     v = np.asarray(vehicle.vertices)[np.unique(np.asarray(vehicle.faces))]
     if len(v) == 0:
@@ -103,10 +104,13 @@ def find_axles(vehicle, band: float = 0.03, gap: float = 0.3) -> np.ndarray:
     low = low[order]
     breaks = np.flatnonzero(np.diff(low[:, 0]) > gap) + 1
     half_width = (v[:, 1].max() - v[:, 1].min()) / 2
+    x_lo, x_hi = v[:, 0].min(), v[:, 0].max()
     axles = []
     for group in np.split(low, breaks):
-        if group[:, 1].max() > 0.25 * half_width and group[:, 1].min() < -0.25 * half_width:
-            axles.append((group[:, 0].min() + group[:, 0].max()) / 2)
+        axle = (group[:, 0].min() + group[:, 0].max()) / 2
+        both_sides = group[:, 1].max() > 0.25 * half_width and group[:, 1].min() < -0.25 * half_width
+        if both_sides and x_lo + 0.1 < axle < x_hi - 0.1:  # a wheel sits inside the overhangs (not a flat floor's edge)
+            axles.append(axle)
     return np.array(sorted(axles, reverse=True), dtype=np.float64)
 
 
