@@ -173,7 +173,7 @@ def optimize(
     k, vehicle = 4 if k is None else k, vehicle or "box"
     from ..carla_lidar import split_lidar_list
 
-    lidars = split_lidar_list(lidar or "thesis") if isinstance(lidar, str) else [lidar]
+    lidars = split_lidar_list(lidar or "thesis") if lidar is None or isinstance(lidar, str) else [lidar]
     if not lidars:
         raise InputError("--lidar: give a preset name")
     box_values = _floats(box, 6, "--box")
