@@ -179,6 +179,11 @@ def test_optimize_rig_keep_leaves_those_sensors_unmoved(tmp_path, capsys):
     assert "sensor 5 is not in the rig" in bad(capsys, "optimize", "--rig", str(tmp_path / "r.urdf"), "--keep", "1,5")
 
 
+@pytest.mark.skipif(HAS_START, reason="RunConfig.start/keep are here: the test above runs instead")
+def test_optimize_rig_says_what_it_needs_until_then(run, capsys):
+    assert "needs RunConfig.start/keep" in bad(capsys, "optimize", "--rig", str(run), "--keep", "1")
+
+
 def test_optimize_takes_carla_lidar_lists(capsys):
     assert main(["optimize", "--vehicle", "box", "--k", "2", "--spacing", "0.5", "--method", "greedy", "--no-layouts",
                  "--refine", "0", "--no-progress", "--json",

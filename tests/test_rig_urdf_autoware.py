@@ -157,3 +157,19 @@ def test_rear_axle_of_a_real_prius_mesh(mesh_dir):
 def test_no_wheels_asks_for_the_origin():
     with pytest.raises(InputError, match="give the rear axle's centre as --origin X,Y,Z"):
         rear_axle(load_vehicle("box"))
+
+
+@pytest.mark.parametrize("path", ["dataspeed/mkz_17/body.dae", "dataspeed/pacifica_18/body.dae", "dataspeed/mkz_collision_hull.stl"])
+def test_bodies_without_wheels_ask_for_the_origin(mesh_dir, path):
+    """The manifest's wheelless Dataspeed bodies: sills and floors touch the ground, but not as wheels do."""
+    with pytest.raises(InputError, match="--origin X,Y,Z"):
+        rear_axle(load_vehicle(str(mesh_dir / path)))
+
+
+@pytest.mark.parametrize("path, axles", [("gazebo/bus/bus.obj", 2), ("gazebo/fire_truck/fire_truck.obj", 3),
+                                         ("gazebo/ambulance/ambulance.obj", 2)])
+def test_real_meshes_with_wheels(mesh_dir, path, axles):
+    veh = load_vehicle(str(mesh_dir / path))
+    found = find_axles(veh)
+    assert len(found) == axles
+    assert rear_axle(veh)[0] == pytest.approx(found[1:].mean())

@@ -118,17 +118,26 @@ def rear_axle(vehicle) -> np.ndarray:
     """(3,) float64: the rear axle's centre on the ground in our frame (Autoware's base_link).
 
     Library vehicles: the front axle less the wheelbase (the tandem group's centre on trucks).
-    Meshes: from the wheels found in the mesh (:func:`find_axles`; tandem axles averaged).
+    Meshes: from the wheels found in the mesh (:func:`find_axles`; tandem axles averaged), refused
+    where the contacts do not look like wheels.
     Raises InputError when there are no wheels to go by.
     """
     meta = getattr(vehicle, "meta", {}) or {}
     if meta.get("axles_x") and meta.get("wheelbase"):
         return np.array([float(meta["axles_x"][0]) - float(meta["wheelbase"]), 0.0, 0.0])
     axles = find_axles(vehicle)
+    length = float(vehicle.size[0])
+    give = "give the rear axle's centre as --origin X,Y,Z (metres, our frame)"
     if len(axles) < 2:
-        raise InputError(f"--origin rear-axle: found {len(axles)} axle(s) of wheels on the ground in {vehicle.name}; "
-                         f"give the rear axle's centre as --origin X,Y,Z (metres, our frame)")
-    return np.array([float(axles[1:].mean()), 0.0, 0.0])
+        raise InputError(f"--origin rear-axle: found {len(axles)} axle(s) of wheels on the ground in {vehicle.name}; {give}")
+    rear = axles[1:]
+    # What a body without wheels (sills, an uneven floor) looks like: ground contacts spread over more
+    # than a tridem (1.6 m) behind the front one, or a "wheelbase" under 40% of the length.
+    if np.ptp(rear) > 1.6 or axles[0] - rear.mean() < 0.4 * length:
+        found = ", ".join(f"{a:.2f}" for a in axles)
+        raise InputError(f"--origin rear-axle: the ground contacts of {vehicle.name} (x = {found} m) do not look like "
+                         f"wheels; {give}")
+    return np.array([float(rear.mean()), 0.0, 0.0])
 
 
 def resolve_origin(spec: str | None, vehicle=None) -> np.ndarray:
