@@ -191,3 +191,12 @@ def test_optimize_takes_carla_lidar_lists(capsys):
     result = json.loads(capsys.readouterr().out)
     assert [m["name"] for m in result["lidars"]] == ["vlp16", "carla:channels=16,range=50,points_per_second=100000"]
     assert np.isfinite(result["score"])
+
+
+def test_a_placed_policy_exports_with_its_score(tmp_path, capsys):
+    """place's result names its preset only ("lidar": "thesis"): the export resolves it."""
+    out = tmp_path / "place"
+    assert main(["place", "--policy", "default", "--vehicle", "vehicle.audi.tt", "--k", "2", "--out", str(out), "--json"]) == 0
+    placed = json.loads((out / "result.json").read_text())
+    assert main(["export", str(out), "--to", "autoware", "--origin", "rear-axle", "--out", str(tmp_path / "aw")]) == 0
+    assert score_of(capsys, "--rig", str(tmp_path / "aw"))["score"] == placed["score"]

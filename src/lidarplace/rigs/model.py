@@ -122,6 +122,14 @@ def _result_lidars(data: dict, k: int, source: str) -> tuple[LidarModel, ...] | 
     by_name = {m.name: m for m in models}
     if isinstance(names, list) and len(names) == k and all(n in by_name for n in names):
         return tuple(by_name[n] for n in names)
+    if not models and isinstance(names, (str, list)):  # a result naming presets only (place)
+        from ..lidar import get_lidar
+
+        try:
+            named = [get_lidar(n) for n in ([names] * k if isinstance(names, str) else names)]
+        except InputError:
+            return None
+        return tuple(named) if len(named) == k else None
     return None
 
 
