@@ -196,7 +196,7 @@ def test_optimize_takes_carla_lidar_lists(capsys):
 def test_a_placed_policy_exports_with_its_score(tmp_path, capsys):
     """place's result names its preset only ("lidar": "thesis"): the export resolves it."""
     out = tmp_path / "place"
-    assert main(["place", "--policy", "default", "--vehicle", "vehicle.audi.tt", "--k", "2", "--out", str(out), "--json"]) == 0
+    assert main(["place", "--policy", "default", "--vehicle", "vehicle.audi.tt", "--k", "4", "--out", str(out), "--json"]) == 0
     placed = json.loads((out / "result.json").read_text())
     assert main(["export", str(out), "--to", "autoware", "--origin", "rear-axle", "--out", str(tmp_path / "aw")]) == 0
     assert score_of(capsys, "--rig", str(tmp_path / "aw"))["score"] == placed["score"]
