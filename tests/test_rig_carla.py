@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lidarplace.carla_lidar import carla_attributes, lidar_from_spec, model_from_attributes, split_lidar_list
+from lidarplace.carla_lidar import carla_attributes, split_lidar_list
 from lidarplace.cli import main
 from lidarplace.errors import InputError
 from lidarplace.lidar import LidarModel, Mount, get_lidar
 from lidarplace.rigs import Rig, export_rig, load_rig
+from lidarplace.rigs.carla import model_from_attributes
 
 carla = pytest.importorskip("carla", reason="the carla client package (test extra) is not installed")
 
@@ -138,7 +139,7 @@ def test_unknown_blueprint_in_json_file(tmp_path):
     file = tmp_path / "cam.json"
     file.write_text(json.dumps({"blueprint": "sensor.camera.rgb", "attributes": {}}))
     with pytest.raises(InputError, match="unknown LiDAR blueprint"):
-        lidar_from_spec(str(file))
+        get_lidar(str(file))
 
 
 def test_read_a_users_carla_rig_with_a_camera(tmp_path):

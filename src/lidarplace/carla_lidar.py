@@ -1,10 +1,11 @@
-"""LiDAR models from CARLA ``sensor.lidar.ray_cast`` blueprint attributes, and back.
+"""LiDAR model fields from CARLA ``sensor.lidar.ray_cast`` blueprint attributes, and back.
 
 ``--lidar carla:channels=64,range=100,upper_fov=10,lower_fov=-30,points_per_second=1200000,rotation_frequency=20``
 or ``--lidar my_lidar.json`` (``{"channels": "64", ...}`` or ``{"blueprint": ..., "attributes": {...}}``)
 give the model a CARLA user's own blueprint settings describe. Attributes left out take CARLA's
 blueprint defaults (0.9.16: 32 channels, 10 m, 56,000 pts/s, 10 Hz, +10/-30 deg, 360 deg).
-Beside lidar.py as beams.py is: it only builds :class:`~lidarplace.lidar.LidarModel` objects.
+Below lidar.py, as beams.py is: plain fields that :func:`lidarplace.lidar.get_lidar` turns into a
+``LidarModel`` (this module imports nothing of lidarplace's but errors).
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ import math
 from pathlib import Path
 
 from .errors import InputError
-from .lidar import LidarModel
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +51,9 @@ def _number(key: str, value, where: str) -> float:
     return number
 
 
-def model_from_attributes(attributes: dict, name: str = "carla", where: str = "--lidar",
-                          blueprint: str = "sensor.lidar.ray_cast") -> LidarModel:
-    """The LidarModel of CARLA ray_cast attributes (strings or numbers, as ``set_attribute`` takes).
+def attribute_fields(attributes: dict, name: str = "carla", where: str = "--lidar",
+                     blueprint: str = "sensor.lidar.ray_cast") -> dict:
+    """``LidarModel`` fields of CARLA ray_cast attributes (strings or numbers, as ``set_attribute`` takes).
 
     attributes : {name: value}; channels, range (metres), points_per_second, rotation_frequency (Hz),
     upper_fov, lower_fov, horizontal_fov (degrees); missing ones take CARLA's defaults.
@@ -71,7 +71,7 @@ def model_from_attributes(attributes: dict, name: str = "carla", where: str = "-
         elif key not in OTHER_ATTRIBUTES:
             known = ", ".join([*GEOMETRY_DEFAULTS, *NO_DROP, *OTHER_ATTRIBUTES])
             raise InputError(f"{where}: unknown {blueprint} attribute {key!r}; known: {known}")
-    return LidarModel(
+    return dict(
         name=name, channels=int(values["channels"]), range=values["range"],
         points_per_second=values["points_per_second"], rotation_frequency=values["rotation_frequency"],
         upper_fov=values["upper_fov"], lower_fov=values["lower_fov"], horizontal_fov=values["horizontal_fov"],
@@ -79,8 +79,8 @@ def model_from_attributes(attributes: dict, name: str = "carla", where: str = "-
     )
 
 
-def carla_attributes(model: LidarModel) -> dict[str, str]:
-    """The ``set_attribute`` strings that make CARLA cast ``model``'s rays and keep every point.
+def carla_attributes(model) -> dict[str, str]:
+    """The ``set_attribute`` strings that make CARLA cast ``model``'s rays (a LidarModel) and keep every point.
 
     A beam table (``model.elevations``) has no CARLA attribute: the evenly spaced fan from
     lower_fov to upper_fov is written, with a warning.
@@ -113,14 +113,14 @@ def _parse_pairs(text: str, where: str) -> dict[str, str]:
     return pairs
 
 
-def lidar_from_spec(spec: str) -> LidarModel | None:
-    """``carla:ATTR=V,...`` or a ``.json`` file of attributes -> LidarModel; None for anything else.
+def spec_fields(spec: str) -> dict | None:
+    """``carla:ATTR=V,...`` or a ``.json`` file of attributes -> LidarModel fields; None for anything else.
 
     The model is named by the spec itself, so a saved config resolves to the same model again.
     """
     if spec.startswith("carla:"):
-        return model_from_attributes(_parse_pairs(spec[len("carla:"):], f"--lidar {spec!r}"), name=spec,
-                                     where=f"--lidar {spec!r}")
+        return attribute_fields(_parse_pairs(spec[len("carla:"):], f"--lidar {spec!r}"), name=spec,
+                                where=f"--lidar {spec!r}")
     if spec.lower().endswith(".json"):
         path = Path(spec)
         if not path.is_file():
@@ -134,8 +134,8 @@ def lidar_from_spec(spec: str) -> LidarModel | None:
         attributes = data.get("attributes", data) if "blueprint" in data or "attributes" in data else data
         if not isinstance(attributes, dict):
             raise InputError(f"--lidar {spec}: 'attributes' must be an object")
-        return model_from_attributes(attributes, name=spec, where=f"--lidar {spec}",
-                                     blueprint=data.get("blueprint", "sensor.lidar.ray_cast"))
+        return attribute_fields(attributes, name=spec, where=f"--lidar {spec}",
+                                blueprint=data.get("blueprint", "sensor.lidar.ray_cast"))
     return None
 
 
@@ -155,4 +155,9 @@ def split_lidar_list(text: str) -> list[str]:
     return out
 
 
-__all__ = ["LIDAR_BLUEPRINTS", "carla_attributes", "lidar_from_spec", "model_from_attributes", "split_lidar_list"]
+def is_spec(text: str) -> bool:
+    """Whether a --lidar value is CARLA attributes (``carla:...`` or a ``.json`` file)."""
+    return text.startswith("carla:") or text.lower().endswith(".json")
+
+
+__all__ = ["LIDAR_BLUEPRINTS", "attribute_fields", "carla_attributes", "is_spec", "spec_fields", "split_lidar_list"]

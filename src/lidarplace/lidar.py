@@ -18,6 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import carla_lidar
 from .errors import InputError
 
 
@@ -243,10 +244,8 @@ def get_lidar(name_or_model: str | LidarModel) -> LidarModel:
     (``carla:channels=64,range=100,...`` or a JSON file of them, see carla_lidar.py), or the model itself."""
     if isinstance(name_or_model, LidarModel):
         return name_or_model
-    if name_or_model.startswith("carla:") or name_or_model.lower().endswith(".json"):  # CARLA attributes
-        from .carla_lidar import lidar_from_spec
-
-        return lidar_from_spec(name_or_model)
+    if carla_lidar.is_spec(name_or_model):  # CARLA ray_cast attributes: carla:ATTR=V,... or a JSON file
+        return LidarModel(**carla_lidar.spec_fields(name_or_model))
     presets = _presets()
     try:
         return presets[name_or_model]

@@ -16,8 +16,9 @@ from __future__ import annotations
 import logging
 import math
 
-from ..carla_lidar import LIDAR_BLUEPRINTS, carla_attributes, model_from_attributes
+from ..carla_lidar import LIDAR_BLUEPRINTS, attribute_fields, carla_attributes
 from ..errors import InputError
+from ..lidar import LidarModel
 from .frames import from_carla, shift, to_carla
 from .model import Rig
 from .native import metadata, read_metadata
@@ -25,6 +26,12 @@ from .native import metadata, read_metadata
 log = logging.getLogger(__name__)
 
 _GEOMETRY = ("channels", "range", "points_per_second", "rotation_frequency", "upper_fov", "lower_fov", "horizontal_fov")
+
+
+def model_from_attributes(attributes: dict, name: str = "carla", where: str = "--lidar",
+                          blueprint: str = "sensor.lidar.ray_cast") -> LidarModel:
+    """The LidarModel of CARLA ray_cast attributes (see :func:`lidarplace.carla_lidar.attribute_fields`)."""
+    return LidarModel(**attribute_fields(attributes, name, where, blueprint))
 
 
 def carla_blueprint(vehicle_spec: str | None) -> str | None:
@@ -112,4 +119,4 @@ def from_carla_rig(data: dict, source: str) -> Rig:
     return Rig(mounts=tuple(mounts), ids=tuple(ids), lidars=tuple(models), source=f"{source} (CARLA)", **fields)
 
 
-__all__ = ["carla_blueprint", "from_carla_rig", "to_carla_rig"]
+__all__ = ["carla_blueprint", "from_carla_rig", "model_from_attributes", "to_carla_rig"]
