@@ -177,6 +177,8 @@ def test_optimize_rig_keep_leaves_those_sensors_unmoved(tmp_path, capsys):
         assert [got["x"], got["y"], got["z"]] == want
     assert "--k 4" in bad(capsys, "optimize", "--rig", str(tmp_path / "r.urdf"), "--k", "4")
     assert "sensor 5 is not in the rig" in bad(capsys, "optimize", "--rig", str(tmp_path / "r.urdf"), "--keep", "1,5")
+    inside = carla_rig(tmp_path / "inside.json", {"x": 0, "y": 0, "z": 0.6})
+    assert "inside the vehicle" in bad(capsys, "optimize", "--rig", str(inside), "--method", "greedy")
 
 
 @pytest.mark.skipif(HAS_START, reason="RunConfig.start/keep are here: the test above runs instead")

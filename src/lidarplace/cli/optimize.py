@@ -221,6 +221,9 @@ def _rig_start(rig, keep, k, vehicle, lidar, opts, origin) -> dict:
     if not {"start", "keep"} <= set(RunConfig.__dataclass_fields__):
         raise InputError("optimize --rig needs RunConfig.start/keep (the certification work), not in this build")
     given = rig_input(rig, vehicle, lidar, opts, origin)
+    from ..evaluate import Evaluator
+
+    Evaluator(given.vehicle, given.lidars).check_mounts(given.mounts)  # a start inside the body: one line, now
     if k is not None and k != len(given.mounts):
         raise InputError(f"--k {k}: the rig {rig} has {len(given.mounts)} sensors (leave --k out, or edit the rig)")
     models = given.lidars
