@@ -11,8 +11,7 @@ from . import app
 from .common import JsonOpt, SeedOpt, console
 from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOriginOpt
 
-_HELP = """Write a placement (a run, its result.json or any rig file) as a CARLA,
-URDF, Autoware or lidarplace rig.
+_HELP = """Write a run or a rig file as a CARLA, URDF (ROS), Autoware or lidarplace rig.
 
 \b
 Conventions. Ours: x forward, y left, z up (ROS REP-103), metres; the
