@@ -202,3 +202,23 @@ def test_a_placed_policy_exports_with_its_score(tmp_path, capsys):
     placed = json.loads((out / "result.json").read_text())
     assert main(["export", str(out), "--to", "autoware", "--origin", "rear-axle", "--out", str(tmp_path / "aw")]) == 0
     assert score_of(capsys, "--rig", str(tmp_path / "aw"))["score"] == placed["score"]
+
+
+def test_export_help_states_the_conventions(capsys):
+    assert main(["export", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "R = Rz(yaw) Ry(pitch) Rx(roll)" in out and "-pitch" in out and "rear-axle" in out and "m, rad" in out
+
+
+@pytest.mark.parametrize("to", ["json", "carla", "urdf", "autoware"])
+def test_mixed_models_and_names_survive_every_format(tmp_path, to):
+    from lidarplace.lidar import Mount, get_lidar
+    from lidarplace.rigs import Rig, export_rig, load_rig
+
+    models = (get_lidar("hdl64e"), get_lidar("carla:channels=16,range=40"), get_lidar("os1-128"))
+    rig = Rig(mounts=(Mount(1, 0.5, 1.8, yaw=10), Mount(-1, -0.5, 1.8, pitch=-3), Mount(0, 0, 2.0, roll=1)),
+              ids=("front_top", "rear_top", "mast"), lidars=models, origin=(0.0, 0.0, 0.0), vehicle="box")
+    files = export_rig(rig, to, tmp_path / ("aw" if to == "autoware" else f"rig.{to}"))
+    back = load_rig(files[-1] if to == "autoware" else files[0])
+    assert back.ids == rig.ids and back.lidars == models and back.vehicle == "box"
+    assert back.mounts_in() == rig.mounts
