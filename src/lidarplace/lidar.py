@@ -18,6 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import carla_lidar
 from .beams import DATASHEETS
 from .errors import InputError
 
@@ -242,9 +243,12 @@ PRESET_NAMES = ("thesis", "carla-default", "vlp16", "hdl32e", "hdl64e", "os1-64"
 
 
 def get_lidar(name_or_model: str | LidarModel) -> LidarModel:
-    """A preset by name (``thesis``, ``carla-default``, ``vlp16``, ...), or the model itself."""
+    """A preset by name (``thesis``, ``carla-default``, ``vlp16``, ...), CARLA attributes
+    (``carla:channels=64,range=100,...`` or a JSON file of them, see carla_lidar.py), or the model itself."""
     if isinstance(name_or_model, LidarModel):
         return name_or_model
+    if carla_lidar.is_spec(name_or_model):  # CARLA ray_cast attributes: carla:ATTR=V,... or a JSON file
+        return LidarModel(**carla_lidar.spec_fields(name_or_model))
     presets = _presets()
     try:
         return presets[name_or_model]

@@ -12,7 +12,7 @@ ScaleOpt = Annotated[Optional[float], typer.Option("--scale", help="Multiply mes
 UnitsOpt = Annotated[Optional[str], typer.Option("--units", help="Mesh units: mm, cm, m or in (instead of --scale).")]
 UpOpt = Annotated[Optional[str], typer.Option("--up", help="Mesh axis that points up, e.g. +z, +y.")]
 ForwardOpt = Annotated[Optional[str], typer.Option("--forward", help="Mesh axis that points forward, e.g. +x, -y.")]
-LidarOpt = Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset: thesis, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128.")]
+LidarOpt = Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset: thesis, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128; or carla:ATTR=V,... / a JSON of CARLA ray_cast attributes.")]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of every random choice (numpy Generator), >= 0.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bars.")]
@@ -153,12 +153,15 @@ def overlapping_bodies(mounts, model) -> tuple[int, int, float] | None:
     return i, j, float(np.linalg.norm(p[i] - p[j]))
 
 
-def refuse_overlapping_bodies(mounts, model) -> None:
-    """InputError when two sensors sit closer than their bodies allow (no such placement exists)."""
+def refuse_overlapping_bodies(mounts, model, where: str = "--at") -> None:
+    """InputError when two sensors sit closer than their bodies allow (no such placement exists).
+    model : a LidarModel, or one per sensor (the body is the same for every model)."""
     from ..errors import InputError
 
+    if isinstance(model, (list, tuple)):
+        model = model[0]
     pair = overlapping_bodies(mounts, model)
     if pair is not None:
         i, j, distance = pair
-        raise InputError(f"--at: sensors {i + 1} and {j + 1} are {distance:.3f} m apart, closer than their bodies "
+        raise InputError(f"{where}: sensors {i + 1} and {j + 1} are {distance:.3f} m apart, closer than their bodies "
                          f"({model.body_diameter:g} m wide, {model.body_height:g} m high) allow")

@@ -9,16 +9,19 @@ import typer
 from . import app
 from .common import (
     BackendOpt, ThresholdOpt, WeightingOpt,
-    CellOpt, ForwardOpt, HeightOpt, JsonOpt, LidarOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt, UnitsOpt,
-    UpOpt, VehicleOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
+    CellOpt, ForwardOpt, HeightOpt, JsonOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt, UnitsOpt,
+    UpOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
 )
+from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOpt, RigOriginOpt
 
 
 @app.command()
 def evaluate(
-    at: Annotated[list[str], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor.")],
-    vehicle: VehicleOpt = "box",
-    lidar: LidarOpt = "thesis",
+    at: Annotated[Optional[list[str]], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor.")] = None,
+    rig: RigOpt = None,
+    rig_origin: RigOriginOpt = None,
+    vehicle: MaybeVehicleOpt = None,
+    lidar: MaybeLidarOpt = None,
     weighting: WeightingOpt = "base2",
     threshold: ThresholdOpt = 1,
     sector: Annotated[Optional[list[str]], typer.Option("--sector", help="Sector weight NAME=W (front, left, back, right); repeatable.")] = None,
@@ -49,11 +52,26 @@ def evaluate(
         check_out_dir(out)
     elif plot:
         raise InputError("--plot needs --out RUN_DIR to write the figures into")
-    mounts = [Mount.parse(a) for a in at]
+    if rig is not None:  # a rig file: its mounts, models and vehicle (issue 13)
+        if at:
+            raise InputError("give the sensors with --at or with --rig, not both")
+        from .rigopts import rig_input
+
+        given = rig_input(rig, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
+        mounts, model, veh, vehicle = list(given.mounts), list(given.lidars), given.vehicle, given.vehicle_spec
+        opts = given.import_options
+    elif not at:
+        raise InputError("no sensors: give --at X,Y,Z[,ROLL,PITCH,YAW] once per sensor, or --rig FILE")
+    else:
+        vehicle, lidar = vehicle or "box", lidar or "thesis"
+        mounts = [Mount.parse(a) for a in at]
+        opts = import_options(scale, units, up, forward)
     sectors = _parse_sectors(sector or [])
-    model = get_lidar(lidar)
-    refuse_overlapping_bodies(mounts, model)
-    veh = load_vehicle_cli(vehicle, scale, units, up, forward)
+    if rig is None:
+        model = get_lidar(lidar)
+    refuse_overlapping_bodies(mounts, model, "--at" if rig is None else "--rig")
+    if rig is None:
+        veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
                    MetricSpec(weighting, threshold, tuple(sorted(sectors.items()))), backend)
     result = ev.evaluate(mounts, occlude_bodies=not no_bodies)
@@ -64,10 +82,11 @@ def evaluate(
     if out is not None:
         with run_folder(out, command_line()):
             _write_run(out, veh, ev, result, data, plot, no_progress, config={
-                "command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
+                "command": "evaluate", "vehicle": vehicle, "at": at, "rig": None if rig is None else str(rig),
+                "rig_origin": rig_origin,
+                "lidar": [m.to_dict() for m in model] if isinstance(model, list) else model.to_dict(),
                 "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
-                "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
-                "backend": backend, "seed": seed})
+                "cylinder": ev.cylinder.to_dict(), "import": opts, "backend": backend, "seed": seed})
     if json_out:
         typer.echo(to_json(data))
         return
