@@ -30,8 +30,6 @@ def report(
 
     if out is not None:
         check_out_file(out)
-    read_result(run_dir)  # refuse a result.json of the wrong layout before any work, naming the field
-
     # seed: the report draws nothing at random; accepted so every command takes --seed.
     del seed
     if rig is not None:  # score the rig into RUN_DIR first (issue 13), then report that run
@@ -42,6 +40,7 @@ def report(
         from ..errors import InputError
 
         raise InputError("--vehicle, --lidar and --rig-origin go with --rig (a run's report reads its result.json)")
+    read_result(run_dir)  # refuse a result.json of the wrong layout before any work, naming the field
     with progress_bar("writing the report", not no_progress) as update:
         path = write_report(run_dir, out)
         if update is not None:
