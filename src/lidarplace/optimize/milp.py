@@ -33,7 +33,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import InputError
 from .base import Optimizer
@@ -85,6 +84,7 @@ class Program:
 
 def build_program(cache: CoverageCache) -> Program:
     """Assemble the coverage MILP of ``cache``'s space (see the module docstring)."""
+    import scipy.sparse as sp  # imported where used: scipy.sparse costs 0.3-1 s of start-up
     space, k = cache.space, cache.k
     T, n = space.n_types, space.n
     n_x = T * n
@@ -173,6 +173,7 @@ def clique_cover(space: SearchSpace) -> list[np.ndarray]:
 
 def _clique_row(space: SearchSpace, clique: np.ndarray, n_cols: int) -> sp.csr_matrix:
     """sum x <= 1 over the clique's elements, for every model type."""
+    import scipy.sparse as sp  # imported where used: scipy.sparse costs 0.3-1 s of start-up
     cols = np.concatenate([t * space.n + clique for t in range(space.n_types)])
     return sp.csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), dtype=np.int64), cols)), shape=(1, n_cols))
 
@@ -218,6 +219,7 @@ class MILP(Optimizer):
     # --- solving -----------------------------------------------------------------------------
 
     def _solve_once(self, prog: Program, extra_rows: list, time_left: float):
+        import scipy.sparse as sp  # imported where used: scipy.sparse costs 0.3-1 s of start-up
         from scipy.optimize import Bounds, LinearConstraint, milp  # 1.3 s to import: only when the MILP runs
 
         A = prog.rows if not extra_rows else sp.vstack([prog.rows, *extra_rows], format="csr")
