@@ -9,10 +9,15 @@ its two parents' sensors (blend with extension ``blend``, in the space's continu
 snapped to the nearest candidate: a crossover along the surface. Mutation moves a sensor, with
 probability ``mutation_rate``, to a random candidate within ``mutation_radius`` metres, and with
 probability ``jump_rate`` to any candidate. Children that break the separation are repaired.
+
+A generation is bred at once, in NumPy over all its children (tournaments, pairing, blends,
+mutations and the repair of :meth:`SearchSpace.repair_many`), so the GA keeps up with the cache.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +57,30 @@ class GAConfig:
                 raise InputError(f"GA: {name} must be in [0, 1]")
 
 
+_PERMUTE_UP_TO = 6
+"""Model-type slot counts up to this are paired by trying every permutation at once (6! = 720);
+larger ones by scipy's linear_sum_assignment, one child at a time."""
+
+
+@functools.cache
+def _permutations(m: int) -> np.ndarray:
+    """(m!, m) int64: every permutation of range(m), in lexicographic order (read-only)."""
+    perms = np.array(list(itertools.permutations(range(m))), dtype=np.int64)
+    perms.flags.writeable = False
+    return perms
+
+
+def best_assignment(cost: np.ndarray) -> np.ndarray:
+    """cost : (c, m, m) -> (c, m) int64 columns: row i of each child goes to column out[i], the
+    assignment of least total cost (ties: the first permutation in lexicographic order)."""
+    c, m, _ = cost.shape
+    if m > _PERMUTE_UP_TO:
+        return np.array([linear_sum_assignment(cost[i])[1] for i in range(c)], dtype=np.int64).reshape(c, m)
+    perms = _permutations(m)  # (m!, m)
+    total = cost[:, np.arange(m)[None, :], perms].sum(axis=-1)  # (c, m!)
+    return perms[np.argmin(total, axis=1)]
+
+
 class GeneticAlgorithm(Optimizer):
     """Generational GA with elitism over element index genomes."""
 
@@ -67,7 +96,9 @@ class GeneticAlgorithm(Optimizer):
         self._queue = space.random_solutions(self.rng, self.config.population)
         self._scored_sets: list[np.ndarray] = []
         self._scored: list[np.ndarray] = []
-        self._neighbours: dict[int, np.ndarray] = {}
+        self._nbr_flat = np.zeros(0, dtype=np.int64)
+        self._nbr_start: np.ndarray | None = None
+        self._nbr_count: np.ndarray | None = None
 
     def ask(self, max_batch: int) -> np.ndarray:
         if len(self._queue) == 0:
@@ -92,61 +123,88 @@ class GeneticAlgorithm(Optimizer):
             self.scores = np.concatenate([self.scores[order], child_scores])
         self.generation += 1
 
-    # --- breeding ----------------------------------------------------------------------------
+    # --- breeding: one generation at a time, in NumPy over the children ---------------------
 
-    def _select(self) -> np.ndarray:
-        contenders = self.rng.integers(0, len(self.population), self.config.tournament)
-        return self.population[contenders[np.argmax(self.scores[contenders])]]
+    def _select(self, shape: tuple[int, ...]) -> np.ndarray:
+        """Tournament winners: (*shape, k) parents, each the best of ``tournament`` random contenders."""
+        contenders = self.rng.integers(0, len(self.population), (int(np.prod(shape)), self.config.tournament))
+        winners = contenders[np.arange(len(contenders)), self.scores[contenders].argmax(axis=1)]
+        return self.population[winners.reshape(shape)]
 
     def _pair(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """b's sensors reordered so that b[i] is the sensor nearest a[i] (same model type)."""
+        """(c, k) parents -> b's sensors reordered so that b[:, i] is paired with a[:, i]: the
+        assignment of least total distance within each model type."""
         out = b.copy()
         anchor = self.space.anchor
         for t in range(self.space.n_types):
             slots = np.flatnonzero(self.space.slot_type == t)
             if len(slots) < 2:
                 continue
-            cost = np.linalg.norm(anchor[a[slots]][:, None] - anchor[b[slots]][None], axis=2)
-            _, cols = linear_sum_assignment(cost)
-            out[slots] = b[slots][cols]
+            bs = b[:, slots]
+            diff = anchor[a[:, slots]][:, :, None] - anchor[bs][:, None]
+            cost = np.sqrt(np.einsum("cijd,cijd->cij", diff, diff))  # (c, m, m) metres
+            out[:, slots] = np.take_along_axis(bs, best_assignment(cost), axis=1)
         return out
 
     def _crossover(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Blend crossover of (c, k) parents along the surface, snapped to the nearest elements."""
         b = self._pair(a, b)
         ua, ub = self.space.to_unit(a), self.space.to_unit(b)
-        t = self.rng.uniform(-self.config.blend, 1 + self.config.blend, size=(self.space.k, 1))
+        t = self.rng.uniform(-self.config.blend, 1 + self.config.blend, size=(len(a), self.space.k, 1))
         return self.space.to_indices(ua + t * (ub - ua))
 
-    def _neighbourhood(self, e: int) -> np.ndarray:
-        if e not in self._neighbours:
-            near = self.space.within(self.space.anchor[e], self.config.mutation_radius)
-            self._neighbours[e] = near[near != e]
-        return self._neighbours[e]
+    def _neighbours_of(self, elements: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(m,) elements -> their neighbourhoods (other elements within ``mutation_radius``) as
+        (m,) starts into and (m,) counts of one flat array, computed once per element met."""
+        if self._nbr_count is None:
+            self._nbr_count = np.full(self.space.n, -1, dtype=np.int64)
+            self._nbr_start = np.zeros(self.space.n, dtype=np.int64)
+        new = np.unique(elements[self._nbr_count[elements] < 0])
+        if len(new):
+            radius = self.config.mutation_radius
+            found = self.space._tree.query_ball_point(self.space.anchor[new], max(radius, 0.0))
+            offset = len(self._nbr_flat)
+            parts = []
+            for e, near in zip(new, found):
+                near = np.asarray(near, dtype=np.int64)
+                near = np.sort(near[np.linalg.norm(self.space.anchor[near] - self.space.anchor[e], axis=1) < radius])
+                near = near[near != e]
+                self._nbr_start[e], self._nbr_count[e] = offset, len(near)
+                offset += len(near)
+                parts.append(near)
+            self._nbr_flat = np.concatenate([self._nbr_flat, *parts])
+        return self._nbr_start[elements], self._nbr_count[elements]
 
     def _mutate(self, x: np.ndarray) -> np.ndarray:
+        """(c, k) -> (c, k): per sensor, a jump to any element or a move to a neighbouring one."""
         cfg = self.config
         x = x.copy()
-        for i in range(self.space.k):
-            r = self.rng.random()
-            if r < cfg.jump_rate:
-                x[i] = self.rng.integers(0, self.space.n)
-            elif r < cfg.jump_rate + cfg.mutation_rate:
-                near = self._neighbourhood(int(x[i]))
-                if len(near):
-                    x[i] = near[self.rng.integers(0, len(near))]
+        r = self.rng.random(x.shape)
+        jump = r < cfg.jump_rate
+        x[jump] = self.rng.integers(0, self.space.n, int(jump.sum()))
+        move = ~jump & (r < cfg.jump_rate + cfg.mutation_rate)
+        start, count = self._neighbours_of(x[move])
+        pick = np.minimum((self.rng.random(len(start)) * count).astype(np.int64), count - 1)  # uniform in 0..count-1
+        has = count > 0
+        moved = x[move]
+        moved[has] = self._nbr_flat[start[has] + pick[has]]
+        x[move] = moved
         return x
 
     def _breed(self) -> np.ndarray:
+        """The next generation's children: select, cross, mutate and repair, all at once."""
         cfg = self.config
-        children = []
-        for _ in range(cfg.population - cfg.elite):
-            a = self._select()
-            child = self._crossover(a, self._select()) if self.rng.random() < cfg.crossover_rate else a.copy()
-            child = self._mutate(child)
-            if not self.space.feasible(child[None])[0]:
-                child = self.space.repair(child)
-            children.append(child)
-        return np.array(children, dtype=np.int64)
+        n = cfg.population - cfg.elite
+        parents = self._select((n, 2))  # (n, 2, k)
+        cross = self.rng.random(n) < cfg.crossover_rate
+        children = parents[:, 0].copy()
+        if cross.any():
+            children[cross] = self._crossover(parents[cross, 0], parents[cross, 1])
+        children = self._mutate(children)
+        bad = ~self.space.feasible(children)
+        if bad.any():
+            children[bad] = self.space.repair_many(children[bad])
+        return children
 
     def extra(self) -> dict:
         return {"generations": self.generation, "population": self.config.population, "elite": self.config.elite}

@@ -1,0 +1,87 @@
+"""Exact nearest-element look-up for whole batches of points, through a bucket grid.
+
+A k-d tree answers one point in about a microsecond; a generation of GA children or CMA-ES samples
+is a few hundred points, so snapping them cost more than scoring them. :class:`GridNearest` cuts the
+elements' bounding box into cells about one element spacing wide and lists, for each cell, every
+element that can be the nearest one to some point of that cell: with ``d0`` the distance from the
+cell's centre to its nearest element and ``r`` the cell's half diagonal, the nearest element of any
+point of the cell lies within ``d0 + 2 r`` of the centre. A batch then snaps with a few array
+operations over (points, candidates). Points outside the box, and cells with too many candidates
+(far from every element), go to the k-d tree. The result is the k-d tree's nearest element (the
+same distance; the same index unless two elements are equally near).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+MAX_CELLS = 100_000
+"""Grids with more cells than this are not built (the k-d tree answers alone)."""
+MAX_CANDIDATES = 48
+"""Cells with more candidates than this are left to the k-d tree."""
+MAX_DEFERRED = 0.25
+"""A grid that leaves more than this share of its cells to the k-d tree is not used (slower than the tree)."""
+
+
+class GridNearest:
+    """points : (n, d) float64 elements; tree : a cKDTree of them; spacing : the grid's target cell width.
+
+    ``query(q)`` : (m, d) -> (m,) int64, the nearest element of each row.
+    """
+
+    def __init__(self, points: np.ndarray, tree, spacing: float):
+        self.points, self.tree = np.asarray(points, dtype=np.float64), tree
+        self.lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+        span = hi - self.lo
+        self.shape = np.maximum(np.ceil(span / spacing - 1e-9).astype(np.int64), 1)
+        self.width = np.where(span > 0, span / self.shape, 1.0)
+        self.hi = hi
+        self._columns = [np.ascontiguousarray(self.points[:, a]) for a in range(self.points.shape[1])]
+        self.table = None
+        if int(np.prod(self.shape)) <= MAX_CELLS:
+            table = self._build()
+            if np.mean(table[:, 0] < 0) <= MAX_DEFERRED:
+                self.table = table
+
+    def _build(self) -> np.ndarray:
+        """(cells, M) int64 candidates per cell, -1 padded; a row of all -1 defers to the tree."""
+        flat = self.hi <= self.lo
+        axes = [self.lo[a] + (0.0 if flat[a] else (np.arange(s) + 0.5) * self.width[a]) * np.ones(s)
+                for a, s in enumerate(self.shape)]
+        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(self.shape))
+        half_diagonal = 0.5 * math.sqrt(float(np.sum(np.where(flat, 0.0, self.width) ** 2)))
+        d0, _ = self.tree.query(centres)
+        lists = self.tree.query_ball_point(centres, d0 + 2 * half_diagonal + 1e-9)
+        counts = np.fromiter((len(c) for c in lists), dtype=np.int64, count=len(lists))
+        width = int(min(counts.max(), MAX_CANDIDATES))
+        table = np.full((len(lists), width), -1, dtype=np.int64)  # int64: NumPy gathers with it 5x faster
+        for cell in np.flatnonzero(counts <= width):
+            table[cell, : counts[cell]] = np.sort(lists[cell])  # ties go to the lowest index
+        table.flags.writeable = False
+        return table
+
+    def query(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=np.float64).reshape(-1, len(self.lo))
+        if self.table is None:
+            return np.asarray(self.tree.query(q)[1], dtype=np.int64)
+        inside = np.all((q >= self.lo) & (q <= self.hi), axis=1)
+        cell_of = np.minimum(((q - self.lo) / self.width).astype(np.int64), self.shape - 1)
+        cell = np.ravel_multi_index(tuple(np.maximum(cell_of, 0).T), tuple(self.shape))
+        cand = self.table[cell]  # (m, M)
+        safe = np.maximum(cand, 0)
+        dist = np.zeros(cand.shape)
+        for a in range(q.shape[1]):  # one (m, M) gather per coordinate: far faster than (m, M, d)
+            diff = self._columns[a][safe] - np.ascontiguousarray(q[:, a])[:, None]
+            dist += diff * diff
+        dist[cand < 0] = np.inf
+        best = dist.argmin(axis=1)
+        out = cand[np.arange(len(q)), best]
+        fallback = ~inside | (cand[:, 0] < 0)
+        if fallback.any():
+            out[fallback] = np.asarray(self.tree.query(q[fallback])[1], dtype=np.int64)
+        return out
+
+
+__all__ = ["GridNearest", "MAX_CANDIDATES", "MAX_CELLS"]
