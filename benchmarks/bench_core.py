@@ -1,4 +1,5 @@
-"""Core evaluator: ms per evaluation and rays per second, beside the bare ray caster on the same rays."""
+"""Core evaluator: ms per evaluation and rays per second, beside the bare ray caster on the same rays;
+the sensors' bodies in the fused kernel, 16 sensors with and without them side by side."""
 
 from __future__ import annotations
 
@@ -73,9 +74,40 @@ def _real_mesh_case():
     return ("real MKZ body mesh", vehicle, placer)
 
 
+def _bodies_side_by_side(ev, mounts, repeat: int = 15) -> tuple[float, float, float]:
+    """Median seconds of a full evaluation with the sensors' bodies and without, alternated run by
+    run on the same placement, and the median of the per-pair ratios."""
+    import statistics
+    import time
+
+    for bodies in (True, False):
+        ev.evaluate(mounts, check=False, occlude_bodies=bodies)  # compile both kernels
+    with_b, without = [], []
+    for _ in range(repeat):
+        for bodies, times in ((True, with_b), (False, without)):
+            t = time.perf_counter()
+            ev.evaluate(mounts, check=False, occlude_bodies=bodies)
+            times.append(time.perf_counter() - t)
+    ratio = statistics.median(a / b for a, b in zip(with_b, without))
+    return statistics.median(with_b), statistics.median(without), ratio
+
+
+def _bodies_rows(report, model, cyl) -> None:
+    """16 sensors on the box (a 4 x 4 grid over the roof, and packed 0.1 m apart), bodies on and off."""
+    ev = Evaluator(Vehicle.box(), model, cyl)
+    for label, spread in (("4 x 4 over the roof", 1.0), ("4 x 4 packed 0.1 m apart", 0.1)):
+        mounts = [Mount(float(x), float(y), 1.835) for x in np.linspace(-1.5 * spread, 1.5 * spread, 4)
+                  for y in np.linspace(-spread, spread, 4)]
+        with_b, without, ratio = _bodies_side_by_side(ev, mounts)
+        report(f"box, 16 sensors {label}: with bodies", with_b * 1e3, "ms")
+        report(f"box, 16 sensors {label}: without bodies", without * 1e3, "ms")
+        report(f"box, 16 sensors {label}: with / without bodies", ratio, "x", 1.5 if spread == 1.0 else None)
+
+
 def run(report) -> None:
     model = get_lidar("thesis")
     cyl = Cylinder()
+    _bodies_rows(report, model, cyl)
     cases = [("box", Vehicle.box(), box_mounts), ("100k-triangle ellipsoid car", ellipsoid_car(), ellipsoid_roof_mounts)]
     real = _real_mesh_case()
     if real is not None:

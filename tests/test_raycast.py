@@ -1,6 +1,7 @@
 """Ray casting and per-sensor visibility: hand-computed cases, properties, and the fused
 Mitsuba kernel against the float64 NumPy + embreex reference."""
 
+import logging
 import math
 
 import numpy as np
@@ -10,7 +11,8 @@ from lidarplace.evaluate import Evaluator
 from lidarplace.lidar import LidarModel, Mount, get_lidar
 from lidarplace.occupancy import Cylinder
 from lidarplace.raycast import (
-    EmbreexCaster, SensorPose, available_backend, body_blocks, make_caster, shadowed_rays, visibility_numpy,
+    EmbreexCaster, SensorPose, available_backend, body_blocks, clear_scenes, make_caster, shadowed_rays,
+    visibility_numpy,
 )
 from lidarplace.vehicle import Vehicle
 
@@ -165,5 +167,84 @@ def test_visibility_is_identical_run_to_run():
     first = ev.visibility(mounts)
     for _ in range(3):
         assert np.array_equal(ev.visibility(mounts), first)
-    again = Evaluator(Vehicle.box(), "thesis").visibility(mounts)
-    assert np.array_equal(again, first)
+    clear_scenes()  # else a new Evaluator shares the cached scene
+    fresh = Evaluator(Vehicle.box(), "thesis")
+    assert fresh.caster is not ev.caster
+    assert np.array_equal(fresh.visibility(mounts), first)
+
+
+def test_fallback_warning_is_given_once_per_process(monkeypatch, caplog):
+    from lidarplace.raycast import mitsuba as backend
+
+    def broken():
+        raise ImportError("libLLVM.so: cannot open shared object file")
+
+    monkeypatch.setattr(backend, "_mitsuba", broken)
+    monkeypatch.delenv("LIDARPLACE_BACKEND", raising=False)
+    backend.mitsuba_problem.cache_clear()
+    try:
+        with caplog.at_level(logging.WARNING, logger=backend.__name__):
+            assert [available_backend("auto") for _ in range(3)] == ["embreex"] * 3
+        warnings = [r.getMessage() for r in caplog.records if "Mitsuba 3 unavailable" in r.getMessage()]
+        assert len(warnings) == 1 and "libLLVM" in warnings[0]
+    finally:
+        backend.mitsuba_problem.cache_clear()  # the real answer again after the patch is undone
+
+
+def _grid(n_x: int, n_y: int, spread: float, z: float = 1.835) -> list[Mount]:
+    return [Mount(float(x), float(y), z) for x in np.linspace(-spread * 1.5, spread * 1.5, n_x)
+            for y in np.linspace(-spread, spread, n_y)]
+
+
+def _near_a_surface(sensors, row, ray, eps) -> bool:
+    """Whether ray ``ray`` of sensor ``row`` is blocked by the other bodies grown by ``eps`` metres
+    and not by them shrunk by ``eps`` (float64): it passes within eps of a body's surface."""
+    s = sensors[row]
+    d = (s.mount.rotation() @ s.model.directions()[ray])[None]
+    o = s.mount.position[None]
+
+    def blocked(grow):
+        return any(body_blocks(o, d, np.array([np.inf]), b.mount.position, b.mount.rotation(),
+                               b.model.body_diameter / 2 + grow, b.model.body_height / 2 + grow)[0]
+                   for m, b in enumerate(sensors) if m != row)
+
+    return blocked(eps) and not blocked(-eps)
+
+
+@pytest.mark.skipif(not HAS_MITSUBA, reason="Mitsuba 3 is not available")
+@pytest.mark.parametrize("dense", [False, True])
+def test_kernel_body_test_matches_float64_except_within_1e5_m_of_a_surface(dense):
+    # float32 in the kernel: a ray that passes within about 1e-6 m of a body's surface may fall either
+    # side. Every ray of 6 turned sensors close together, against every other body.
+    rng = np.random.default_rng(11)
+    model = get_lidar("carla-default")
+    box = Vehicle.box()
+    caster = make_caster(box.vertices, box.faces, "mitsuba")
+    blocked = mismatched = 0
+    for trial in range(4):
+        mounts = [Mount(*rng.uniform([-0.3, -0.3, 1.85], [0.3, 0.3, 1.95]), *rng.uniform(-20, 20, 2), rng.uniform(0, 360))
+                  for _ in range(6)]
+        sensors = [SensorPose(model, m) for m in mounts]
+        fast = caster.body_shadow(sensors, list(range(6)), dense=dense)
+        ref = np.zeros(fast.shape, dtype=bool)
+        ref.ravel()[shadowed_rays(sensors, list(range(6)))] = True
+        for row, ray in np.argwhere(fast != ref):
+            assert _near_a_surface(sensors, row, ray, 1e-5), (trial, row, ray)
+        blocked += int(ref.sum())
+        mismatched += int((fast != ref).sum())
+    assert blocked > 2000
+    assert mismatched <= 1e-3 * blocked, (mismatched, blocked)
+
+
+@pytest.mark.skipif(not HAS_MITSUBA, reason="Mitsuba 3 is not available")
+@pytest.mark.parametrize("spread", [1.0, 0.1])  # the windowed kernel, and the dense test of packed sensors
+def test_sixteen_sensors_with_bodies_match_the_reference(spread):
+    box = Vehicle.box()
+    mounts = _grid(4, 4, spread)
+    ev = Evaluator(box, "carla-default", backend="mitsuba")
+    sensors = [SensorPose(get_lidar("carla-default"), m) for m in mounts]
+    fast = ev.visibility(mounts)
+    slow = visibility_numpy(EmbreexCaster(box.vertices, box.faces), sensors, Cylinder())
+    bare = ev.visibility(mounts, occlude_bodies=False)
+    assert (bare & ~fast).sum() > 20  # the bodies hide cells
+    assert (fast != slow).sum() <= 2 * len(mounts), (fast != slow).sum()
