@@ -24,18 +24,27 @@ import numpy as np
 class BoxTransform:
     """pycma's lin-quad box transform for bounds [lo, hi] in every coordinate, on arrays.
 
-    dim : coordinates; lo, hi : the bounds. ``__call__`` maps (..., dim) genotypes into [lo, hi].
+    dim : coordinates; lo, hi : the bounds (the same for every coordinate). ``__call__`` maps
+    (..., dim) genotypes into [lo, hi].
     """
 
     def __init__(self, dim: int, lo: float = -1.0, hi: float = 1.0):
-        self.lb, self.ub = np.full(dim, float(lo)), np.full(dim, float(hi))
+        self.dim = dim
+        self.lb, self.ub = float(lo), float(hi)
         # pycma's margin_width2 (its default), capped at half the interval
-        self.al = np.full(dim, min((hi - lo) / 2, max(1.0, abs(lo)) / 20))
-        self.au = np.full(dim, min((hi - lo) / 2, max(1.0, abs(hi)) / 20))
+        self.al = min((hi - lo) / 2, max(1.0, abs(lo)) / 20)
+        self.au = min((hi - lo) / 2, max(1.0, abs(hi)) / 20)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        lb, ub, al, au = self.lb, self.ub, self.al, self.au
         y = np.array(x, dtype=np.float64, copy=True)
+        edge = (y < self.lb + self.al) | (y > self.ub - self.au)  # the rest is the identity
+        if edge.any():
+            y[edge] = self._edges(y[edge])
+        return y
+
+    def _edges(self, y: np.ndarray) -> np.ndarray:
+        """pycma's mapping of values outside the identity part: shift, mirror, quadratic."""
+        lb, ub, al, au = self.lb, self.ub, self.al, self.au
         period = 2 * (ub - lb + al + au)
         start = lb - 2 * al - (ub - lb) / 2.0
         far = (y < start) | (y > ub + 2 * au + (ub - lb) / 2.0)

@@ -79,7 +79,7 @@ class CoordinatesMixin:
 
     def to_indices(self, u: np.ndarray) -> np.ndarray:
         """u : (..., k, param_dims) in [-1, 1] -> (..., k) int64, the nearest element of each sensor."""
-        return self._nearest(self._from_unit(u))
+        return self._nearest(self._from_unit(u), inside=True)  # clipped into the elements' box
 
     def _from_unit(self, u: np.ndarray) -> np.ndarray:
         """u : (..., param_dims) in [-1, 1] (clipped) -> the same points in joint coordinates."""
@@ -94,17 +94,23 @@ class CoordinatesMixin:
         joint, _, _, tree = self._joint
         return GridNearest(joint, tree, self.config.spacing)
 
-    def _nearest(self, points: np.ndarray) -> np.ndarray:
+    def _nearest(self, points: np.ndarray, inside: bool = False) -> np.ndarray:
         """(..., d) points in joint coordinates -> (...) int64, the nearest element of each."""
-        idx = self._grid_nearest.query(points.reshape(-1, points.shape[-1]))
+        idx = self._grid_nearest.query(points.reshape(-1, points.shape[-1]), inside)
         return idx.reshape(points.shape[:-1])
+
+    @cached_property
+    def _unit_of_element(self) -> np.ndarray:
+        """(n, d) float64, read-only: every element's coordinates in [-1, 1] (0 along a flat axis)."""
+        joint, lo, hi, _ = self._joint
+        span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
+        u = np.where(hi - lo > 1e-12, 2.0 * (joint - lo) / span - 1.0, 0.0)
+        u.flags.writeable = False
+        return u
 
     def to_unit(self, indices: np.ndarray) -> np.ndarray:
         """(..., k) elements -> (..., k, param_dims) coordinates in [-1, 1] (0 along a flat axis)."""
-        joint, lo, hi, _ = self._joint
-        span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
-        u = 2.0 * (joint[np.asarray(indices, dtype=np.int64)] - lo) / span - 1.0
-        return np.where(hi - lo > 1e-12, u, 0.0)
+        return self._unit_of_element[np.asarray(indices, dtype=np.int64)]
 
     @property
     def action_dims(self) -> int:

@@ -77,7 +77,8 @@ def best_assignment(cost: np.ndarray) -> np.ndarray:
     if m > _PERMUTE_UP_TO:
         return np.array([linear_sum_assignment(cost[i])[1] for i in range(c)], dtype=np.int64).reshape(c, m)
     perms = _permutations(m)  # (m!, m)
-    total = cost[:, np.arange(m)[None, :], perms].sum(axis=-1)  # (c, m!)
+    flat = np.arange(m) * m + perms  # (m!, m): where row i's pick sits in a flattened (m, m) cost
+    total = cost.reshape(c, m * m)[:, flat].sum(axis=-1)  # (c, m!)
     return perms[np.argmin(total, axis=1)]
 
 
@@ -97,6 +98,10 @@ class GeneticAlgorithm(Optimizer):
         self._scored_sets: list[np.ndarray] = []
         self._scored: list[np.ndarray] = []
         self._nbr_flat = np.zeros(0, dtype=np.int64)
+        self._nbr_used = 0
+        self._type_slots = [slots for t in range(space.n_types)
+                            if len(slots := np.flatnonzero(space.slot_type == t)) >= 2]
+        """The slots of each model type with two sensors or more (the others need no pairing)."""
         self._nbr_start: np.ndarray | None = None
         self._nbr_count: np.ndarray | None = None
 
@@ -136,14 +141,16 @@ class GeneticAlgorithm(Optimizer):
         assignment of least total distance within each model type."""
         out = b.copy()
         anchor = self.space.anchor
-        for t in range(self.space.n_types):
-            slots = np.flatnonzero(self.space.slot_type == t)
-            if len(slots) < 2:
-                continue
-            bs = b[:, slots]
-            diff = anchor[a[:, slots]][:, :, None] - anchor[bs][:, None]
+        rows = np.arange(len(b))[:, None]
+        for slots in self._type_slots:
+            whole = len(slots) == b.shape[1]
+            at, bs = (a, b) if whole else (a[:, slots], b[:, slots])
+            diff = anchor[at][:, :, None] - anchor[bs][:, None]
             cost = np.sqrt(np.einsum("cijd,cijd->cij", diff, diff))  # (c, m, m) metres
-            out[:, slots] = np.take_along_axis(bs, best_assignment(cost), axis=1)
+            picked = bs[rows, best_assignment(cost)]
+            if whole:
+                return picked
+            out[:, slots] = picked
         return out
 
     def _crossover(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -162,17 +169,22 @@ class GeneticAlgorithm(Optimizer):
         new = np.unique(elements[self._nbr_count[elements] < 0])
         if len(new):
             radius = self.config.mutation_radius
-            found = self.space._tree.query_ball_point(self.space.anchor[new], max(radius, 0.0))
-            offset = len(self._nbr_flat)
-            parts = []
-            for e, near in zip(new, found):
-                near = np.asarray(near, dtype=np.int64)
-                near = np.sort(near[np.linalg.norm(self.space.anchor[near] - self.space.anchor[e], axis=1) < radius])
-                near = near[near != e]
-                self._nbr_start[e], self._nbr_count[e] = offset, len(near)
-                offset += len(near)
-                parts.append(near)
-            self._nbr_flat = np.concatenate([self._nbr_flat, *parts])
+            anchor = self.space.anchor
+            found = self.space._tree.query_ball_point(anchor[new], max(radius, 0.0), return_sorted=True)
+            sizes = np.fromiter(map(len, found), dtype=np.int64, count=len(found))
+            near = np.fromiter(itertools.chain.from_iterable(found), dtype=np.int64, count=int(sizes.sum()))
+            owner = np.repeat(np.arange(len(new)), sizes)
+            keep = (np.linalg.norm(anchor[near] - anchor[new[owner]], axis=1) < radius) & (near != new[owner])
+            near, sizes = near[keep], np.bincount(owner[keep], minlength=len(new))
+            need = self._nbr_used + len(near)
+            if need > len(self._nbr_flat):  # grow by doubling: appending stays linear overall
+                grown = np.zeros(max(need, 2 * len(self._nbr_flat)), dtype=np.int64)
+                grown[: self._nbr_used] = self._nbr_flat[: self._nbr_used]
+                self._nbr_flat = grown
+            self._nbr_start[new] = self._nbr_used + np.cumsum(sizes) - sizes
+            self._nbr_count[new] = sizes
+            self._nbr_flat[self._nbr_used:need] = near
+            self._nbr_used = need
         return self._nbr_start[elements], self._nbr_count[elements]
 
     def _mutate(self, x: np.ndarray) -> np.ndarray:

@@ -38,15 +38,18 @@ class GridNearest:
         self.shape = np.maximum(np.ceil(span / spacing - 1e-9).astype(np.int64), 1)
         self.width = np.where(span > 0, span / self.shape, 1.0)
         self.hi = hi
-        self._columns = [np.ascontiguousarray(self.points[:, a]) for a in range(self.points.shape[1])]
+        # coordinates column by column, with the padding sentinel n far away from everything
+        self._columns = [np.append(self.points[:, a], 1e150) for a in range(self.points.shape[1])]
+        self._strides = np.append(np.cumprod(self.shape[::-1])[::-1][1:], 1).astype(np.int64)  # C order
         self.table = None
         if int(np.prod(self.shape)) <= MAX_CELLS:
             table = self._build()
-            if np.mean(table[:, 0] < 0) <= MAX_DEFERRED:
+            if np.mean(table[:, 0] == len(self.points)) <= MAX_DEFERRED:
                 self.table = table
 
     def _build(self) -> np.ndarray:
-        """(cells, M) int64 candidates per cell, -1 padded; a row of all -1 defers to the tree."""
+        """(cells, M) int64 candidates per cell, padded with the sentinel n (an element at infinity);
+        a row of sentinels defers to the tree."""
         flat = self.hi <= self.lo
         axes = [self.lo[a] + (0.0 if flat[a] else (np.arange(s) + 0.5) * self.width[a]) * np.ones(s)
                 for a, s in enumerate(self.shape)]
@@ -56,29 +59,31 @@ class GridNearest:
         lists = self.tree.query_ball_point(centres, d0 + 2 * half_diagonal + 1e-9)
         counts = np.fromiter((len(c) for c in lists), dtype=np.int64, count=len(lists))
         width = int(min(counts.max(), MAX_CANDIDATES))
-        table = np.full((len(lists), width), -1, dtype=np.int64)  # int64: NumPy gathers with it 5x faster
+        n = len(self.points)
+        table = np.full((len(lists), width), n, dtype=np.int64)  # int64: NumPy gathers with it 5x faster
         for cell in np.flatnonzero(counts <= width):
             table[cell, : counts[cell]] = np.sort(lists[cell])  # ties go to the lowest index
         table.flags.writeable = False
         return table
 
-    def query(self, q: np.ndarray) -> np.ndarray:
+    def query(self, q: np.ndarray, inside: bool = False) -> np.ndarray:
+        """inside : the caller guarantees every point lies in the elements' bounding box (skips a check)."""
         q = np.asarray(q, dtype=np.float64).reshape(-1, len(self.lo))
         if self.table is None:
             return np.asarray(self.tree.query(q)[1], dtype=np.int64)
-        inside = np.all((q >= self.lo) & (q <= self.hi), axis=1)
         cell_of = np.minimum(((q - self.lo) / self.width).astype(np.int64), self.shape - 1)
-        cell = np.ravel_multi_index(tuple(np.maximum(cell_of, 0).T), tuple(self.shape))
-        cand = self.table[cell]  # (m, M)
-        safe = np.maximum(cand, 0)
-        dist = np.zeros(cand.shape)
+        if not inside:
+            outside = ~np.all((q >= self.lo) & (q <= self.hi), axis=1)
+            cell_of = np.maximum(cell_of, 0)
+        cand = self.table[cell_of @ self._strides]  # (m, M)
+        dist = None
         for a in range(q.shape[1]):  # one (m, M) gather per coordinate: far faster than (m, M, d)
-            diff = self._columns[a][safe] - np.ascontiguousarray(q[:, a])[:, None]
-            dist += diff * diff
-        dist[cand < 0] = np.inf
-        best = dist.argmin(axis=1)
-        out = cand[np.arange(len(q)), best]
-        fallback = ~inside | (cand[:, 0] < 0)
+            diff = self._columns[a][cand] - np.ascontiguousarray(q[:, a])[:, None]
+            dist = diff * diff if dist is None else dist + diff * diff
+        out = cand.ravel()[np.arange(len(q)) * cand.shape[1] + dist.argmin(axis=1)]
+        fallback = out == len(self.points)  # a deferred cell
+        if not inside:
+            fallback |= outside
         if fallback.any():
             out[fallback] = np.asarray(self.tree.query(q[fallback])[1], dtype=np.int64)
         return out

@@ -54,10 +54,19 @@ class SeparationMixin:
         r = self.min_separation - SEPARATION_TOL
         return r * r if r > 0 else -1.0
 
+    @cached_property
+    def _anchor_columns(self) -> tuple[np.ndarray, ...]:
+        """The anchors' x, y and z as contiguous (n,) arrays: gathers per coordinate are faster
+        than (..., 3) gathers and a sum over a last axis of 3."""
+        return tuple(np.ascontiguousarray(self.anchor[:, c]) for c in range(3))
+
     def _clashes(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Element arrays a, b (broadcast, >= 0) -> bool: too close, or the same element."""
-        d = self.anchor[a] - self.anchor[b]
-        return ((d * d).sum(axis=-1) < self._limit2) | (a == b)
+        d2 = None
+        for col in self._anchor_columns:
+            diff = col[a] - col[b]
+            d2 = diff * diff if d2 is None else d2 + diff * diff
+        return (d2 < self._limit2) | (a == b)
 
     def feasible(self, index_sets: np.ndarray) -> np.ndarray:
         """index_sets : (b, k) int (-1 = empty slot) -> (b,) bool: distinct and at least min_separation apart."""
@@ -125,12 +134,12 @@ class SeparationMixin:
         todo = np.arange(len(origins))
         n_query = min(self.n, _NEAREST_FIRST)
         while len(todo):
-            _, near = self._tree.query(origins[todo], k=n_query)
+            _, near = self._tree.query(origins[todo], k=n_query)  # n_query <= n: all valid
             near = np.asarray(near, dtype=np.int64).reshape(len(todo), -1)  # (m, q), nearest first
-            valid = near < self.n
-            ok = valid.copy()
             if kept.shape[1]:
-                ok &= ~self._clashes(np.where(valid, near, 0)[:, :, None], kept[todo][:, None, :]).any(axis=2)
+                ok = ~self._clashes(near[:, :, None], kept[todo][:, None, :]).any(axis=2)
+            else:
+                ok = np.ones(near.shape, dtype=bool)
             found = ok.any(axis=1)
             first = ok.argmax(axis=1)
             out[todo[found]] = near[found, first[found]]

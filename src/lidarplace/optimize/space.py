@@ -226,15 +226,9 @@ class SearchSpace(SeparationMixin, CoordinatesMixin):
         if cfg.placement == "free":
             return self._free_sites()
         if candidates is None:
-            try:
-                from ..surface import mount_candidates
-            except ImportError:
-                raise InputError("surface placement needs lidarplace.surface (mount candidates), not in this build") from None
-            try:
-                from ..surface import REGIONS
-            except ImportError:
-                REGIONS = None
-            if cfg.regions is not None and REGIONS is not None:
+            from ..surface import REGIONS, mount_candidates
+
+            if cfg.regions is not None:
                 unknown = [r for r in cfg.regions if r not in REGIONS]
                 if unknown:
                     raise InputError(f"unknown region(s) {', '.join(unknown)}; known: {', '.join(REGIONS)}")
