@@ -131,7 +131,7 @@ class CMAES(Optimizer):
 
     def extra(self) -> dict:
         return {"restarts": self.restarts, "generations": self.generations, "dimension": self.dim,
-                "final_popsize": self._popsize}
+                "final_popsize": self._popsize, "engine": self.config.engine}
 
 
 __all__ = ["CMAConfig", "CMAES", "ENGINES"]
