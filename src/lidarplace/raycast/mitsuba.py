@@ -141,8 +141,7 @@ class MitsubaCaster(RayCaster):
         for s, sensor in enumerate(sensors):
             groups.setdefault(sensor.model, []).append(s)
         for model, members in groups.items():
-            shadows = self._shadows(sensors, members) if occlude_bodies and len(sensors) > 1 else (None, None)
-            out[members] = self._visibility_group(model, members, sensors, cylinder, *shadows)
+            out[members] = self._visibility_group(model, members, sensors, cylinder, occlude_bodies and len(sensors) > 1)
         return out.reshape(len(sensors), n_a, n_h)
 
     def _opaque(self, values, kind="Float"):
@@ -163,21 +162,26 @@ class MitsubaCaster(RayCaster):
         table = np.concatenate([np.stack(rows), rot.reshape(-1, 9)], axis=1) if tilted else np.stack(rows)
         return self._opaque(table), len(sensors), tilted
 
-    def _shadows(self, sensors, members) -> tuple:
-        """How the group's kernel masks the rays other bodies block: (mask, None), a (k n_rays,)
-        UInt32 array from the windowed kernel, when the pairs' angular windows hold few rays; else
-        (None, bodies) for the test of every ray against every body inside the main kernel."""
+    def _shadows(self, sensors, members, lanes=None) -> tuple:
+        """How the group's kernel masks the rays other bodies block: (mask, None), a UInt32 array
+        from the windowed kernel, when the pairs' angular windows hold few rays; else (None,
+        bodies) for the test of every ray against every body inside the main kernel.
+
+        lanes : (first channel (k,), lanes per sensor) of the main kernel, so the mask is laid out
+        lane by lane (read in order, not gathered at random); None: by ray (k, n_rays).
+        """
         windows = pair_windows(sensors, members)
         total = int(windows.counts.sum())
         if total == 0:
             return None, None
         if total > DENSE_SHARE * len(members) * sensors[members[0]].model.n_rays:
             return None, self._bodies(sensors)
-        return self._window_mask(sensors, members, windows, total), None
+        return self._window_mask(sensors, members, windows, total, lanes), None
 
-    def _window_mask(self, sensors, members, w, total):
-        """The windowed kernel: one lane per ray inside a pair's angular window (found by a binary
-        search over the windows' starts), its body test, and a scatter into the group's mask."""
+    def _window_mask(self, sensors, members, w, total, lanes=None):
+        """The windowed kernel: one lane per ray inside a pair's angular window (its pair given per
+        lane, its place in the window from the windows' starts), its body test, and a scatter into
+        the group's mask."""
         mi, dr, ops = self._mi, self._dr, self._ops
         model = sensors[members[0]].model
         n, n_az = model.n_rays, model.n_azimuth
@@ -186,7 +190,7 @@ class MitsubaCaster(RayCaster):
         body_table, _, tilted = self._bodies(sensors)
         pose = self._opaque(np.stack([np.concatenate([x.mount.position, x.mount.rotation().ravel()]) for x in sensors]))
         lane = dr.arange(mi.UInt32, total)
-        pair = dr.binary_search(0, len(w.rows) - 1, lambda i: dr.gather(mi.UInt32, starts, i + 1) <= lane)
+        pair = self._opaque(np.repeat(np.arange(len(w.rows)), w.counts), "UInt32")  # cheaper than a search
         off = lane - dr.gather(mi.UInt32, starts, pair)
         row, body, c0, q0, nq = (dr.gather(mi.UInt32, pairs, 5 * pair + c) for c in range(5))
         nq = dr.select(nq > 0, nq, 1)  # the padding lanes of a SIMD packet read 0: no division by it
@@ -202,14 +206,21 @@ class MitsubaCaster(RayCaster):
         b = [dr.gather(mi.Float, body_table, body * width + c) for c in range(width)]
         hit = valid & bodies_block(ops, (p[0], p[1], p[2]), d, mi.Float(3e38), me,
                                    [(body, b[:3], b[3], b[4], b[5:] if tilted else None)], tilted)  # never the shooter
-        mask = dr.zeros(mi.UInt32, len(members) * n)
-        dr.scatter(mask, mi.UInt32(1), row * n + r, active=hit)
+        if lanes is None:
+            mask = dr.zeros(mi.UInt32, len(members) * n)
+            dr.scatter(mask, mi.UInt32(1), row * n + r, active=hit)
+        else:  # the main kernel's lane of this ray: its row of channels starts at first[row]
+            first, per_sensor = lanes
+            row_ch = (c0 + div) - dr.gather(mi.UInt32, self._opaque(first, "UInt32"), row)  # wraps if below
+            hit &= row_ch < per_sensor // n_az
+            mask = dr.zeros(mi.Bool, len(members) * per_sensor)  # one byte a lane
+            dr.scatter(mask, mi.Bool(True), row * per_sensor + row_ch * n_az + q % n_az, active=hit)
         dr.eval(mask)
         return mask
 
-    def _visibility_group(self, model, members, sensors, cylinder, mask=None, bodies=None):
-        """One fused kernel over all rays of the sensors ``members`` (all of model ``model``);
-        ``mask`` or ``bodies`` as :meth:`_shadows` gives them (both None: bodies left out)."""
+    def _visibility_group(self, model, members, sensors, cylinder, occlude_bodies):
+        """One fused kernel over all rays of the sensors ``members`` (all of model ``model``), the
+        other bodies as :meth:`_shadows` decides."""
         dr = self._dr
         n_a, n_h = cylinder.shape
         k = len(members)
@@ -227,6 +238,7 @@ class MitsubaCaster(RayCaster):
         width_ch = max(int(count.max()), 1)
         window = self._opaque(np.stack([first, count], axis=1), "UInt32")
         shooter = self._opaque(np.asarray(members), "UInt32")
+        mask, bodies = self._shadows(sensors, members, (first, width_ch * n_az)) if occlude_bodies else (None, None)
         body_table, n_bodies, tilted = bodies if bodies is not None else (None, 0, False)
 
         static = (k, width_ch * n_az, n_az, model.n_rays, model.channels, model.range, turned, width,
@@ -271,8 +283,8 @@ class MitsubaCaster(RayCaster):
             d = (dl.x, dl.y, dl.z)
         t, z, active = _wall(ops, o, d, radius, height, max_range)
         active = active & in_window
-        if mask is not None:  # the windowed kernel's answer: one gather per ray
-            active = active & (dr.gather(mi.UInt32, mask, s * n + r) == 0)
+        if mask is not None:  # the windowed kernel's answer, laid out lane by lane: read in order
+            active = active & ~dr.gather(mi.Bool, mask, idx)
         if n_bodies:  # every ray against every other body, here
             shooter, body_table = bodies
             me = dr.gather(mi.UInt32, shooter, s)
