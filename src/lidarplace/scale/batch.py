@@ -1,0 +1,300 @@
+"""A batch: one optimize, place or evaluate task per vehicle, on any executor.
+
+DIR holds::
+
+    config.json              what the batch was asked (written first)
+    vehicles/<slug>/         each vehicle's run folder: config.json and result.json, as the single
+                             command writes them (``lidarplace report`` reads it)
+    results.csv, results.json  one row per vehicle (rewritten atomically as vehicles finish)
+    result.json              the batch's outcome (written last; ``lidarplace report DIR`` compares the vehicles)
+
+A worker computes and returns its vehicle's config and result; this process writes the run folder,
+so workers on a cluster need no shared file system. Running the batch again skips every vehicle
+whose folder holds a result of the same task config; failed vehicles are tried again.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import re
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from ..errors import InputError
+from ..runio import read_json, to_json, write_json_atomic, write_run, write_text_atomic
+
+COMMANDS = ("optimize", "place", "evaluate")
+"""What a batch runs on each vehicle."""
+CSV_COLUMNS = ("vehicle", "status", "k", "method", "score", "gap", "seconds", "mounts", "run", "error")
+"""results.csv's columns (mounts as x:y:z;x:y:z..., metres)."""
+
+
+@dataclass(frozen=True)
+class BatchConfig:
+    """A batch: the command, its settings, and the vehicles."""
+
+    command: str = "optimize"
+    """optimize, place or evaluate."""
+    vehicles: str = "library"
+    """What --vehicles said: library, a folder of meshes, NAME,..., variant:NAME:SEED, or a mix."""
+    settings: dict = field(default_factory=dict)
+    """The command's settings, the same for every vehicle (see :func:`task_config`)."""
+    seed: int = 0
+    """Seed of every vehicle's run."""
+
+    def __post_init__(self) -> None:
+        if self.command not in COMMANDS:
+            raise InputError(f"unknown batch command {self.command!r}; known: {', '.join(COMMANDS)}")
+
+    def to_dict(self) -> dict:
+        return {"command": f"batch {self.command}", "vehicles": self.vehicles, "settings": dict(self.settings),
+                "seed": self.seed}
+
+
+def slug(spec: str) -> str:
+    """A folder name for a vehicle spec: its readable tail and a short hash (distinct specs, distinct folders)."""
+    tail = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(spec).stem if "/" in spec else spec).strip("_.")[:60] or "vehicle"
+    return f"{tail}-{hashlib.sha1(spec.encode()).hexdigest()[:6]}"
+
+
+# --- one vehicle (runs on a worker) -------------------------------------------------------
+
+def space_config(settings: dict):
+    """The optimizers' search space of a batch's settings (k, lidar, regions, spacing)."""
+    from ..optimize import SpaceConfig
+
+    return SpaceConfig(k=settings.get("k", 4), lidar=settings.get("lidar", "thesis"),
+                       regions=tuple(settings.get("regions") or ("roof",)), spacing=settings.get("spacing", 0.05))
+
+
+def _optimize(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
+    from ..evaluate import MetricSpec
+    from ..optimize import Budget, RunConfig, run_optimize
+
+    s = settings
+    space = space_config(s)
+    config = RunConfig(vehicle=spec.spec, import_options=dict(spec.options), space=space,
+                       methods=tuple(s.get("methods", ("greedy",))), budget=Budget.parse(s.get("budget")), seed=seed,
+                       metric=MetricSpec(s.get("weighting", "base2"), s.get("threshold", 1)),
+                       layouts=RunConfig.__dataclass_fields__["layouts"].default if s.get("layouts", False) else (),
+                       refine=s.get("refine", 200))
+    prebuilt = s.get("_cache_dir")
+    result = run_optimize(config, prebuilt, vehicle=vehicle)
+    return config.to_dict(), result
+
+
+def _place(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
+    from ..rl.train import load_policy, place, policy_path
+    from ..runio import vehicle_record
+
+    policy = settings.get("policy", "default")
+    agent = load_policy(policy, k=settings.get("k", 4))
+    placed = place(agent, vehicle, seed=seed, lidar=settings.get("lidar"))
+    data = {"vehicle": vehicle.name, "policy": str(policy_path(policy)), "k": agent.config.k,
+            "n_points": agent.config.n_points, "score": placed["score"],
+            "mounts": [m.to_dict() for m in placed["mounts"]], "inference_ms": placed["inference_seconds"] * 1e3,
+            "lidar": placed["env"].lidar.name, "climb": placed["env"].climb}
+    if settings.get("refine"):
+        from ..rl.refine import refine_placement
+
+        data["refined"] = refine_placement(placed["env"], placed["mounts"], method="local",
+                                           budget=settings.get("refine_budget", "300000,60s"), seed=seed)
+    config = {"command": "place", "vehicle": spec.spec, "policy": policy, "k": settings.get("k", 4),
+              "refine": bool(settings.get("refine")), "lidar": settings.get("lidar"), "import": dict(spec.options),
+              "seed": seed}
+    result = {"kind": "place", **data, "vehicle": vehicle_record(vehicle, dict(spec.options)),
+              "evaluation": placed["evaluation"].to_dict()}
+    return config, result
+
+
+def _evaluate(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
+    from ..evaluate import Evaluator, MetricSpec
+    from ..lidar import Mount, get_lidar
+    from ..runio import vehicle_record
+
+    model = get_lidar(settings.get("lidar", "thesis"))
+    mounts = [Mount.parse(a) for a in settings["at"]]
+    ev = Evaluator(vehicle, model, metric=MetricSpec(settings.get("weighting", "base2"), settings.get("threshold", 1)))
+    evaluation = ev.evaluate(mounts)
+    config = {"command": "evaluate", "vehicle": spec.spec, "lidar": model.to_dict(), "at": list(settings["at"]),
+              "weighting": settings.get("weighting", "base2"), "threshold": settings.get("threshold", 1),
+              "cylinder": ev.cylinder.to_dict(), "import": dict(spec.options), "seed": seed}
+    result = {"kind": "evaluate", **evaluation.to_dict(), "vehicle": vehicle_record(vehicle, dict(spec.options)),
+              "counts": evaluation.counts.tolist()}
+    return config, result
+
+
+_RUNNERS = {"optimize": _optimize, "place": _place, "evaluate": _evaluate}
+
+
+def run_vehicle(command: str, spec_dict: dict, settings: dict, seed: int) -> dict:
+    """One vehicle's task: ``{"status": "ok", "config", "result", "seconds"}`` or
+    ``{"status": "failed", "error"}`` (a bad mesh, a mount inside the body ...: this vehicle alone fails)."""
+    from ..rl.train import VehicleSpec
+
+    spec = VehicleSpec.from_dict(spec_dict)
+    t0 = time.perf_counter()
+    try:
+        vehicle = spec.load()
+        config, result = _RUNNERS[command](vehicle, spec, settings, seed)
+    except InputError as exc:
+        return {"status": "failed", "error": str(exc), "seconds": time.perf_counter() - t0}
+    except Exception as exc:  # a bug or a library's own error: reported in the row, the batch goes on
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return {"status": "failed", "error": f"internal error: {last}", "seconds": time.perf_counter() - t0}
+    return {"status": "ok", "config": config, "result": json.loads(to_json(result, indent=None)),
+            "seconds": time.perf_counter() - t0}
+
+
+# --- rows ---------------------------------------------------------------------------------
+
+def row_of(spec: str, command: str, config: dict, result: dict, seconds: float, run: str) -> dict:
+    """The results row of a finished vehicle, from its run folder's config and result alone."""
+    if command == "optimize":
+        best = result["best"]
+        bound = result.get("bound") or {}
+        method, score, mounts = best["method"], result["score"], result["mounts"]
+        upper = bound.get("upper")
+        gap = None if upper is None or upper <= 0 else max(0.0, (upper - result["score_cached"]) / upper)
+    elif command == "place":
+        refined = result.get("refined")
+        method = "policy + refine" if refined else "policy"
+        score = refined["score"] if refined else result["score"]
+        mounts = refined["mounts"] if refined else result["mounts"]
+        gap = None
+    else:
+        method, score, mounts, gap = "given", result["score"], result["mounts"], None
+    return {"vehicle": spec, "name": result["vehicle"]["name"], "status": "ok", "k": result["k"], "method": method,
+            "score": float(score), "gap": gap, "seconds": float(seconds),
+            "mounts": [{k: float(m.get(k, 0.0)) for k in ("x", "y", "z", "roll", "pitch", "yaw")} for m in mounts],
+            "run": run, "error": None}
+
+
+def failed_row(spec: str, error: str, seconds: float, run: str) -> dict:
+    return {"vehicle": spec, "name": None, "status": "failed", "k": None, "method": None, "score": None, "gap": None,
+            "seconds": float(seconds), "mounts": [], "run": run, "error": error}
+
+
+def rows_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for r in rows:
+        mounts = ";".join(f"{m['x']:.4f}:{m['y']:.4f}:{m['z']:.4f}" for m in r["mounts"])
+        w.writerow([r["vehicle"], r["status"], "" if r["k"] is None else r["k"], r["method"] or "",
+                    "" if r["score"] is None else repr(r["score"]), "" if r["gap"] is None else repr(r["gap"]),
+                    f"{r['seconds']:.3f}", mounts, r["run"], r["error"] or ""])
+    return buf.getvalue()
+
+
+def _resumable(folder: Path, command: str, spec: str, settings: dict, seed: int):
+    """The saved (config, result) of a finished vehicle whose task matches, else None."""
+    task = folder / "task.json"
+    if not (task.is_file() and (folder / "result.json").is_file()):
+        return None
+    try:
+        saved = read_json(task)
+        seconds = float(saved.pop("seconds", 0.0))
+        if saved != json.loads(to_json({"command": command, "vehicle": spec, "settings": settings, "seed": seed})):
+            return None
+        return read_json(folder / "config.json"), read_json(folder / "result.json"), seconds
+    except (InputError, ValueError):
+        return None
+
+
+# --- the batch ----------------------------------------------------------------------------
+
+class BatchProgress:
+    """What a batch reports: ``start(total, resumed)``, ``done(row)``."""
+
+    def start(self, total: int, resumed: int) -> None: ...
+    def done(self, row: dict) -> None: ...
+
+
+def run_batch(config: BatchConfig, out_dir: str | Path, executor, progress: BatchProgress | None = None,
+              prepare: Callable | None = None) -> dict:
+    """Run ``config`` on every vehicle with ``executor``; write DIR and return result.json's content.
+
+    prepare(spec, folder) : called in this process before a vehicle's task (the chunked coverage cache).
+    """
+    from ..rl.train import resolve_vehicles
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a directory")
+    specs = resolve_vehicles(config.vehicles)
+    write_json_atomic(out / "config.json", config.to_dict())
+    t0 = time.perf_counter()
+    rows: dict[int, dict] = {}
+    todo = []
+    for i, spec in enumerate(specs):
+        folder = out / "vehicles" / slug(spec.spec)
+        saved = _resumable(folder, config.command, spec.spec, config.settings, config.seed)
+        if saved is not None:
+            rows[i] = {**row_of(spec.spec, config.command, saved[0], saved[1], saved[2], str(folder.relative_to(out))),
+                       "resumed": True}
+        else:
+            todo.append(i)
+    if progress is not None:
+        progress.start(len(specs), len(rows))
+        for i in sorted(rows):
+            progress.done(rows[i])
+
+    def finished(i: int, value) -> None:
+        spec = specs[i]
+        folder = out / "vehicles" / slug(spec.spec)
+        run = str(folder.relative_to(out))
+        if isinstance(value, BaseException):
+            row = failed_row(spec.spec, f"task lost: {type(value).__name__}: {str(value).splitlines()[0] if str(value) else ''}", 0.0, run)
+        elif value["status"] != "ok":
+            row = failed_row(spec.spec, value["error"], value["seconds"], run)
+        else:
+            write_run(folder, value["config"], value["result"])
+            write_json_atomic(folder / "task.json", {"command": config.command, "vehicle": spec.spec,
+                                                     "settings": config.settings, "seed": config.seed,
+                                                     "seconds": value["seconds"]})
+            row = row_of(spec.spec, config.command, value["config"], value["result"], value["seconds"], run)
+        rows[i] = row
+        _write_rows(out, [rows[j] for j in sorted(rows)])
+        if progress is not None:
+            progress.done(row)
+
+    settings = dict(config.settings)
+    if prepare is not None:  # vehicle by vehicle: the executor's workers serve each one's cache chunks
+        for i in todo:
+            spec = specs[i]
+            folder = out / "vehicles" / slug(spec.spec)
+            t1 = time.perf_counter()
+            try:
+                extra = prepare(spec, folder)
+            except InputError as exc:
+                finished(i, {"status": "failed", "error": str(exc), "seconds": time.perf_counter() - t1})
+                continue
+            finished(i, run_vehicle(config.command, spec.to_dict(), {**settings, **extra}, config.seed))
+    else:
+        tasks = [(config.command, specs[i].to_dict(), settings, config.seed) for i in todo]
+        for n, value in executor.map(run_vehicle, tasks):
+            finished(todo[n], value)
+    ordered = [rows[j] for j in range(len(specs))]
+    _write_rows(out, ordered)
+    failed = [r for r in ordered if r["status"] != "ok"]
+    result = {"kind": "batch", "command": config.command, "vehicles": len(ordered), "finished": len(ordered) - len(failed),
+              "failed": len(failed), "resumed": sum(1 for r in ordered if r.get("resumed")),
+              "executor": getattr(executor, "name", "local"), "workers": getattr(executor, "workers", 1),
+              "seconds": time.perf_counter() - t0, "rows": ordered, "seed": config.seed}
+    write_run(out, config.to_dict(), result)
+    return read_json(out / "result.json")
+
+
+def _write_rows(out: Path, rows: list[dict]) -> None:
+    write_text_atomic(out / "results.csv", rows_csv(rows))
+    write_json_atomic(out / "results.json", {"rows": rows})
+
+
+__all__ = ["BatchConfig", "BatchProgress", "COMMANDS", "row_of", "run_batch", "run_vehicle", "slug"]

@@ -1,0 +1,153 @@
+"""Where independent tasks run: serially in this process, or as Ray tasks.
+
+Both hand back ``(index, value)`` pairs as tasks finish, so a caller writes results as they come
+and gets the same values either way (the values depend on the task alone, never on where it ran).
+
+Ray retries a task whose worker process died (``max_retries``); an exception the task raises is
+its answer and is not retried (tasks here catch bad input themselves and return a failure row).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from typing import Any, Callable, Iterator, Sequence
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+EXECUTORS = ("ray", "local")
+"""--executor values."""
+TASK_RETRIES = 3
+"""Times Ray re-runs a task whose worker died (SIGKILL, out of memory, node lost)."""
+
+
+@dataclass(frozen=True)
+class RayOptions:
+    """How to reach Ray."""
+
+    address: str | None = None
+    """Cluster to join (``ray start --head`` prints it, e.g. 10.0.0.1:6379, or ``auto``); None: an embedded local Ray."""
+    workers: int | None = None
+    """Tasks in flight at once (embedded Ray: its CPUs); None: every core of the machine or cluster."""
+    object_store_mb: int | None = None
+    """Object store of an embedded Ray, MB; None: Ray's default (30% of memory)."""
+
+    def to_dict(self) -> dict:
+        return {"address": self.address, "workers": self.workers}
+
+
+def start_ray(options: RayOptions) -> bool:
+    """Connect to Ray (unless this process already is); True when this call started it."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+    if options.address:
+        kwargs["address"] = options.address
+    else:
+        kwargs["num_cpus"] = options.workers or os.cpu_count() or 1
+        if options.object_store_mb:
+            kwargs["object_store_memory"] = int(options.object_store_mb) * 1024 * 1024
+    try:
+        ray.init(**kwargs)
+    except ConnectionError as exc:
+        raise InputError(f"--address {options.address}: no Ray cluster there ({exc})") from None
+    return True
+
+
+class LocalExecutor:
+    """Tasks one after another in this process."""
+
+    name = "local"
+
+    def __init__(self):
+        self.workers = 1
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def share(self, obj):
+        """A handle to pass to many tasks (here the object itself)."""
+        return obj
+
+    def map(self, fn: Callable, args: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
+        """``fn(*args[i])`` for each i, yielded as ``(i, value)`` in order."""
+        for i, a in enumerate(args):
+            yield i, fn(*a)
+
+
+class RayExecutor:
+    """Tasks as Ray remote functions, at most ``workers`` in flight, yielded as they finish.
+
+    Joins a running Ray in this process, else starts one (embedded, or on ``options.address``);
+    shuts down only a Ray it started.
+    """
+
+    name = "ray"
+
+    def __init__(self, options: RayOptions | None = None, num_cpus_per_task: float = 1.0):
+        self.options = options or RayOptions()
+        self.num_cpus_per_task = num_cpus_per_task
+        self._started = False
+        self.workers = 1
+
+    def __enter__(self):
+        import ray
+
+        self._started = start_ray(self.options)
+        total = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = max(1, min(self.options.workers or total, total))
+        return self
+
+    def __exit__(self, *exc):
+        if self._started:
+            import ray
+
+            ray.shutdown()
+        return False
+
+    def share(self, obj):
+        """One copy in the object store, passed by reference to every task."""
+        import ray
+
+        return ray.put(obj)
+
+    def map(self, fn: Callable, args: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
+        import ray
+
+        remote = ray.remote(num_cpus=self.num_cpus_per_task, max_retries=TASK_RETRIES, retry_exceptions=False)(fn)
+        pending: dict = {}
+        queue = list(enumerate(args))[::-1]
+        while queue or pending:
+            while queue and len(pending) < self.workers:
+                i, a = queue.pop()
+                pending[remote.remote(*a)] = i
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                i = pending.pop(ref)
+                try:
+                    value = ray.get(ref)
+                except Exception as exc:  # retries used up (the worker kept dying): the caller records it
+                    value = exc
+                yield i, value
+
+
+def make_executor(name: str, options: RayOptions | None = None):
+    """The executor called ``name`` (ray or local)."""
+    if name == "local":
+        if options is not None and options.address:
+            raise InputError("--address joins a Ray cluster: it needs --executor ray")
+        return LocalExecutor()
+    if name == "ray":
+        return RayExecutor(options)
+    raise InputError(f"--executor {name!r}: expected one of {', '.join(EXECUTORS)}")
+
+
+__all__ = ["EXECUTORS", "LocalExecutor", "RayExecutor", "RayOptions", "make_executor", "start_ray"]
