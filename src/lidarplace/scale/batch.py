@@ -149,7 +149,17 @@ def run_vehicle(command: str, spec_dict: dict, settings: dict, seed: int) -> dic
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return {"status": "failed", "error": f"internal error: {last}", "seconds": time.perf_counter() - t0}
     return {"status": "ok", "config": config, "result": json.loads(to_json(result, indent=None)),
-            "seconds": time.perf_counter() - t0}
+            "seconds": time.perf_counter() - t0, "node": _node()}
+
+
+def _node() -> str | None:
+    """The Ray node this task ran on (None outside Ray)."""
+    try:
+        import ray
+
+        return ray.get_runtime_context().get_node_id() if ray.is_initialized() else None
+    except ImportError:
+        return None
 
 
 # --- rows ---------------------------------------------------------------------------------
@@ -259,7 +269,8 @@ def run_batch(config: BatchConfig, out_dir: str | Path, executor, progress: Batc
             write_json_atomic(folder / "task.json", {"command": config.command, "vehicle": spec.spec,
                                                      "settings": config.settings, "seed": config.seed,
                                                      "seconds": value["seconds"]})
-            row = row_of(spec.spec, config.command, value["config"], value["result"], value["seconds"], run)
+            row = {**row_of(spec.spec, config.command, value["config"], value["result"], value["seconds"], run),
+                   "node": value.get("node")}
         rows[i] = row
         _write_rows(out, [rows[j] for j in sorted(rows)])
         if progress is not None:
