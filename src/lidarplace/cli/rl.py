@@ -34,6 +34,7 @@ def train(
     checkpoint_every: Annotated[int, typer.Option(help="Steps between checkpoints.")] = 500,
     eval_every: Annotated[int, typer.Option(help="Steps between greedy-policy scorings on the training vehicles (the curve, and --keep best) (0: only at the end).")] = 500,
     keep: Annotated[str, typer.Option(help="policy.pt holds the best-scoring greedy policy of those scorings (best) or the last weights (last).")] = "best",
+    workers: Annotated[int, typer.Option("--workers", help="Ray actors computing rewards while the learner updates (1: serial; deterministic per seed and worker count).")] = 1,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Agent hyperparameter NAME=VALUE (see lidarplace.rl.config); repeatable.")] = None,
     seed: SeedOpt = 0,
     json_out: JsonOpt = False,
@@ -52,7 +53,7 @@ def train(
     agent = DDPGConfig().replace(**changes)
     regions = ("roof",) if not region else (None if "all" in region else tuple(region))
     cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, steps=steps, lidar=lidar, snap=snap,
-                      regions=regions, action_frame=action_frame, turn=turn, climb=climb, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep)
+                      regions=regions, action_frame=action_frame, turn=turn, climb=climb, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep, workers=workers)
     result = run_train(out, cfg, progress=not no_progress)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))

@@ -191,6 +191,8 @@ class TrainConfig:
     """Steps between scorings of the greedy policy for the curve (0: only at the end)."""
     eval_vehicles: int = 0
     """Training vehicles (the first ones) the greedy policy is scored on, one point sample each (0: all of them)."""
+    workers: int = 1
+    """Ray actors computing rewards while the learner updates (1: serial; see lidarplace.scale.rollouts)."""
     keep: str = "best"
     """Which weights become policy.pt: best (the greedy policy that scored highest on the training
     vehicles at the evaluations: DDPG's score swings from one evaluation to the next) or last."""
@@ -211,6 +213,8 @@ class TrainConfig:
             raise InputError(f"--climb is a radius in metres in [0, 5), got {self.climb}")
         if not 0.0 <= self.turn <= 1.0:
             raise InputError(f"--turn is a probability in [0, 1], got {self.turn}")
+        if self.workers < 1:
+            raise InputError(f"--workers must be at least 1, got {self.workers}")
         if self.keep not in ("best", "last"):
             raise InputError(f"--keep must be best or last, got {self.keep!r}")
 
@@ -219,7 +223,7 @@ class TrainConfig:
                 "snap": self.snap, "regions": None if self.regions is None else list(self.regions),
                 "action_frame": self.action_frame, "turn": self.turn, "climb": self.climb, "agent": self.agent.to_dict(),
                 "checkpoint_every": self.checkpoint_every, "eval_every": self.eval_every,
-                "eval_vehicles": self.eval_vehicles, "keep": self.keep}
+                "eval_vehicles": self.eval_vehicles, "keep": self.keep, **({"workers": self.workers} if self.workers > 1 else {})}
 
     def same_run(self) -> dict:
         """The settings a resumed run must share with the original (steps may grow)."""
@@ -369,7 +373,16 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     try:
         if bar is not None:
             bar.start(agent.steps, cfg.steps)
-        agent.learn(env, cfg.steps, callback)
+        if cfg.workers > 1:  # parallel rewards on Ray actors (lidarplace.scale.rollouts)
+            from ..scale.rollouts import RolloutPool, learn_parallel
+
+            pool = RolloutPool([s.to_dict() for s in train_specs], cfg, cfg.workers)
+            try:
+                learn_parallel(agent, env, cfg.steps, callback, pool, (cfg.checkpoint_every, cfg.eval_every))
+            finally:
+                pool.close()
+        else:
+            agent.learn(env, cfg.steps, callback)
     except KeyboardInterrupt:
         checkpoint_now()
         raise

@@ -1,0 +1,142 @@
+"""Parallel rollouts for ``train --workers N``: Ray actors compute rewards while the learner updates.
+
+A reward is one full evaluation (about 40 ms), as long as a gradient update, so the learner should
+not wait for it. Training runs in rounds of B = N steps (a round never crosses a checkpoint or
+evaluation step, so those see the same state as in an uninterrupted run)::
+
+    1. the learner resets the environment B times (vehicles, point samples, turns: the env's own
+       random stream, in order) and picks B exploratory actions from the current policy
+    2. the B actions go to the N actors (action j to actor j mod N), each holding its own copy of
+       the environment and so its own Evaluators and search spaces
+    3. meanwhile the learner makes B x updates_per_step updates on the replay buffer as it was
+    4. the rewards come back; the B transitions enter the buffer in order; the callback sees each step
+
+Nothing depends on which actor finishes first, so a run is the same for a given seed and N, run
+twice, resumed from a checkpoint, or with an actor killed and restarted by Ray (``max_restarts``).
+It is not the serial run (``--workers 1``): there a step's update already sees its own transition,
+here the updates of a round see the rounds before it.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+import numpy as np
+
+
+def reward_of(env, index: int, turned: bool, action) -> tuple[float, list]:
+    """%LO_k and mounts of ``action`` (k, 3) on vehicle ``index`` of ``env``, shown turned or not:
+    what :meth:`lidarplace.rl.env.LidarPlacementEnv.step` computes, without the env's episode state."""
+    action = np.array(action, dtype=np.float64).reshape(env.k, 3)
+    if turned:
+        action[:, :2] *= -1
+    mounts = env.mounts(index, action)
+    score = env.evaluator(index).evaluate(mounts, check=False, occlude_bodies=env.occlude_bodies).score
+    return float(score), [m.to_dict() for m in mounts]
+
+
+class RewardWorker:
+    """A Ray actor's state: its own environment over the training vehicles (built on the worker)."""
+
+    def __init__(self, specs: Sequence[dict], cfg):
+        from ..rl.train import VehicleSpec, make_env
+
+        self.env = make_env([VehicleSpec.from_dict(s) for s in specs], cfg)
+
+    def rewards(self, items: Sequence[tuple[int, bool, np.ndarray]]) -> list[tuple[float, list]]:
+        return [reward_of(self.env, i, turned, a) for i, turned, a in items]
+
+
+class RolloutPool:
+    """N RewardWorker actors on Ray (an embedded local Ray with N CPUs unless one is running)."""
+
+    def __init__(self, specs: Sequence[dict], cfg, workers: int, address: str | None = None):
+        import ray
+
+        from .executor import RayOptions, start_ray
+
+        self._started = start_ray(RayOptions(address=address, workers=workers))
+        actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(RewardWorker)
+        self.actors = [actor.remote(list(specs), cfg) for _ in range(workers)]
+        self.workers = workers
+
+    def submit(self, items: list) -> list:
+        """Refs of the rewards of ``items``, item j on actor j mod N."""
+        groups = [items[w::self.workers] for w in range(self.workers)]
+        return [a.rewards.remote(g) if g else None for a, g in zip(self.actors, groups)]
+
+    def collect(self, refs: list, n: int) -> list[tuple[float, list]]:
+        """The rewards of the n items of :meth:`submit`, in item order."""
+        import ray
+
+        groups = [ray.get(r) if r is not None else [] for r in refs]
+        return [groups[j % self.workers][j // self.workers] for j in range(n)]
+
+    def close(self) -> None:
+        import ray
+
+        for a in self.actors:
+            ray.kill(a)
+        if self._started:
+            ray.shutdown()
+
+
+def _explore(agent, obs: np.ndarray, step: int) -> np.ndarray:
+    """DDPG's exploratory action at environment step ``step`` (uniform before learning_starts)."""
+    c = agent.config
+    if step < c.learning_starts:
+        return agent.rng.uniform(-1.0, 1.0, size=(c.k, 3)).astype(np.float32)
+    return np.clip(agent.predict(obs) + agent.noise(agent.rng), -1.0, 1.0).astype(np.float32)
+
+
+def learn_parallel(agent, env, steps: int, callback, pool: RolloutPool, periods: Sequence[int] = ()) -> None:
+    """Train ``agent`` to ``steps`` environment steps with rewards from ``pool`` (see the module docstring).
+
+    periods : step counts a round must not cross (checkpoint_every, eval_every).
+    """
+    from ..rl.ddpg import _rng_state, _set_rng_state, _torch_runtime
+
+    c = agent.config
+    base = getattr(env, "unwrapped", env)
+    agent._check_env(env)
+    agent._env = base
+    reset_seed = c.seed if agent.steps == 0 else None
+    if agent.steps and agent._env_rng_state is not None:
+        _set_rng_state(base.np_random, agent._env_rng_state)
+    with _torch_runtime(c.torch_threads):
+        while agent.steps < steps:
+            n = min(pool.workers, steps - agent.steps)
+            for p in periods:
+                if p > 0:
+                    n = min(n, p - agent.steps % p)
+            t0 = time.perf_counter()
+            batch = []
+            for j in range(n):
+                obs, info = env.reset(seed=reset_seed)
+                reset_seed = None
+                batch.append((obs, _explore(agent, obs, agent.steps + j), info))
+            refs = pool.submit([(info["vehicle_index"], info["turned"], a) for _, a, info in batch])
+            t1 = time.perf_counter()
+            losses = (float("nan"), float("nan"))
+            for j in range(n):
+                if agent.steps + j + 1 >= c.learning_starts and len(agent.buffer) > 0:
+                    for _ in range(c.updates_per_step):
+                        losses = agent.update()
+            t2 = time.perf_counter()
+            rewards = pool.collect(refs, n)
+            t3 = time.perf_counter()
+            agent._env_rng_state = _rng_state(base.np_random)
+            for (obs, action, info), (reward, mounts) in zip(batch, rewards):
+                agent.buffer.add(obs, action, reward, True, obs)
+                agent.steps += 1
+                agent.rewards.append(reward)
+                if callback is not None:
+                    report = {"step": agent.steps, "reward": reward, "critic_loss": losses[0], "actor_loss": losses[1],
+                              "noise_scale": agent.noise.scale(), "env_seconds": (t1 - t0 + t3 - t2) / n,
+                              "update_seconds": (t2 - t1) / n, "info": {**info, "mounts": mounts, "score": reward}}
+                    if callback(agent, report) is False:
+                        return
+
+
+__all__ = ["RewardWorker", "RolloutPool", "learn_parallel", "reward_of"]
