@@ -24,8 +24,11 @@ def report(
 
     # seed: the report draws nothing at random; accepted so every command takes --seed.
     del seed
+    from ..report.fleet import is_fleet_dir, write_fleet_report
+
+    write = write_fleet_report if is_fleet_dir(run_dir) else write_report  # batch and sweep folders
     with progress_bar("writing the report", not no_progress) as update:
-        path = write_report(run_dir, out)
+        path = write(run_dir, out)
         if update is not None:
             update(1, 1)
     size = path.stat().st_size / 1e6

@@ -1,0 +1,53 @@
+"""`lidarplace sweep`: the DDPG's hyperparameters searched with Ray Tune, Optuna's TPE and ASHA."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from . import app
+from .common import JsonOpt, SeedOpt, console
+
+
+@app.command()
+def sweep(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Sweep folder (trials, tables, figure); an existing one resumes.")],
+    space: Annotated[Optional[Path], typer.Option("--space", help="SPACE.toml: one table per hyperparameter (type, low/high or values) and an optional [fixed].")] = None,
+    preset: Annotated[Optional[str], typer.Option("--preset", help="A built-in space: thesis-sensitivity (learning rates, noise decay, batch size, network, points).")] = None,
+    trials: Annotated[int, typer.Option("--trials", help="Trials in all.")] = 16,
+    steps: Annotated[int, typer.Option("--steps", help="Training steps of a trial that runs to the end.")] = 2000,
+    rungs: Annotated[int, typer.Option("--rungs", help="Held-out scorings per trial, where ASHA may stop it.")] = 4,
+    vehicles: Annotated[str, typer.Option(help="Vehicles, split once into training and held-out: library, NAME,...")] = "library",
+    holdout: Annotated[str, typer.Option(help="Fraction held out, scored by each trial's one-pass placement.")] = "1/3",
+    k: Annotated[int, typer.Option("--k", "-k", help="Number of sensors.")] = 4,
+    workers: Annotated[Optional[int], typer.Option("--workers", help="Trials at once (default: every core Ray has).")] = None,
+    address: Annotated[Optional[str], typer.Option("--address", help="Join this Ray cluster instead of an embedded one.")] = None,
+    seed: SeedOpt = 0,
+    json_out: JsonOpt = False,
+) -> None:
+    """Search the DDPG's hyperparameters: each trial trains with its own seed and run folder; metric: held-out one-pass %LO_k."""
+    from ..rl.train import parse_fraction
+    from ..runio import to_json
+    from ..scale.sweep import SweepConfig, load_space, run_sweep
+
+    ranges, fixed = load_space(space, preset)
+    config = SweepConfig(space=ranges, fixed=fixed, vehicles=vehicles, holdout=parse_fraction(holdout), k=k,
+                         steps=steps, rungs=rungs, trials=trials, workers=workers, seed=seed)
+    result = run_sweep(config, out, address=address)
+    if json_out:
+        typer.echo(to_json(result))
+        return
+    from rich.table import Table
+
+    t = Table(title=f"sweep: {len(result['trials'])} trials, metric {result['metric']}")
+    for c in result["columns"]:
+        t.add_column(c)
+    for r in result["trials"]:
+        t.add_row(*[f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in result["columns"]])
+    con = console()
+    con.print(t)
+    for e in result["errors"]:
+        con.print(f"[red]trial failed[/red]: {e}")
+    con.print(f"table: {Path(out) / 'trials.csv'}   figure: {Path(out) / 'sweep.png'}   report: lidarplace report {out}")
