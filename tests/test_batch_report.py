@@ -1,0 +1,30 @@
+"""`lidarplace report BATCH_DIR`: a sortable table of the vehicles, a bar chart, each placement one click away."""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+
+from lidarplace.cli import main
+
+
+def test_batch_report(tmp_path):
+    out = tmp_path / "b"
+    assert main(["batch", "optimize", "--vehicles", "box,vehicle.audi.tt,nope", "--k", "2", "--refine", "0",
+                 "--executor", "local", "--out", str(out), "--no-progress", "--json"]) == 0
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert main(["report", str(out), "--no-progress"]) == 0
+    page = (out / "report.html").read_text()
+    assert "sortTable" in page and page.count('onclick="sortTable(this)"') == 7
+    body = page[page.index("<tbody>"):page.index("</tbody>")]
+    shown = re.findall(r'<tr class="row"[^>]*><td[^>]*data-v="([^"]*)"', body)
+    assert shown == [r["vehicle"] for r in rows]
+    for r in rows:
+        if r["status"] == "ok":
+            assert f'data-v="{r["score"]}"' in body  # the exact score, for sorting
+            assert f'alt="placement on {r["vehicle"]}"' in body
+        else:
+            assert html.escape(r["error"], quote=True) in body
+    assert body.count('<tr class="detail" hidden>') == 3
+    assert page.count("data:image/png;base64,") == 3  # two placements and the bar chart
