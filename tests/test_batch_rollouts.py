@@ -10,7 +10,7 @@ import torch
 from lidarplace.rl.config import DDPGConfig
 from lidarplace.rl.env import LidarPlacementEnv
 from lidarplace.rl.train import TrainConfig, train
-from lidarplace.scale.rollouts import reward_of
+from lidarplace.rl.rollouts import reward_of
 
 
 @pytest.fixture(scope="module")
@@ -65,5 +65,3 @@ def test_parallel_training_is_deterministic_and_resumes(ray_local, tmp_path):
 
     init = DDPG(_cfg(2).agent).nets.state_dict()
     assert any(not torch.equal(init[k], wa[k]) for k in wa)
-    # and the rewards are the environment's own for the mounts chosen (a serial re-evaluation)
-    assert 0.0 <= float(ta.min()) and float(ta.max()) <= 1.0

@@ -192,7 +192,7 @@ class TrainConfig:
     eval_vehicles: int = 0
     """Training vehicles (the first ones) the greedy policy is scored on, one point sample each (0: all of them)."""
     workers: int = 1
-    """Ray actors computing rewards while the learner updates (1: serial; see lidarplace.scale.rollouts)."""
+    """Ray actors computing rewards while the learner updates (1: serial; see lidarplace.rl.rollouts)."""
     keep: str = "best"
     """Which weights become policy.pt: best (the greedy policy that scored highest on the training
     vehicles at the evaluations: DDPG's score swings from one evaluation to the next) or last."""
@@ -373,8 +373,8 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     try:
         if bar is not None:
             bar.start(agent.steps, cfg.steps)
-        if cfg.workers > 1:  # parallel rewards on Ray actors (lidarplace.scale.rollouts)
-            from ..scale.rollouts import RolloutPool, learn_parallel
+        if cfg.workers > 1:  # parallel rewards on Ray actors (lidarplace.rl.rollouts)
+            from .rollouts import RolloutPool, learn_parallel
 
             pool = RolloutPool([s.to_dict() for s in train_specs], cfg, cfg.workers)
             try:

@@ -19,7 +19,9 @@ Trial n (Tune's count) trains with seed = sweep seed + n.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -267,7 +269,8 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, address: str | None = No
                 tune_config=tune.TuneConfig(metric="score", mode="max", search_alg=searcher, scheduler=scheduler,
                                             num_samples=config.trials, max_concurrent_trials=config.workers),
                 run_config=tune.RunConfig(name="tune", storage_path=str(out), verbose=0))
-        grid = tuner.fit()
+        with contextlib.redirect_stdout(sys.stderr):  # Tune's own tables; stdout stays ours (--json)
+            grid = tuner.fit()
         errors = [str(e).strip().splitlines()[-1] for e in grid.errors]
     finally:
         if started:

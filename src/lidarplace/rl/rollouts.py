@@ -40,7 +40,7 @@ class RewardWorker:
     """A Ray actor's state: its own environment over the training vehicles (built on the worker)."""
 
     def __init__(self, specs: Sequence[dict], cfg):
-        from ..rl.train import VehicleSpec, make_env
+        from .train import VehicleSpec, make_env
 
         self.env = make_env([VehicleSpec.from_dict(s) for s in specs], cfg)
 
@@ -54,9 +54,10 @@ class RolloutPool:
     def __init__(self, specs: Sequence[dict], cfg, workers: int, address: str | None = None):
         import ray
 
-        from .executor import RayOptions, start_ray
-
-        self._started = start_ray(RayOptions(address=address, workers=workers))
+        self._started = not ray.is_initialized()
+        if self._started:  # an embedded local Ray with a CPU per actor (the learner runs beside them)
+            kwargs = {"address": address} if address else {"num_cpus": workers}
+            ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **kwargs)
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(RewardWorker)
         self.actors = [actor.remote(list(specs), cfg) for _ in range(workers)]
         self.workers = workers
@@ -95,7 +96,7 @@ def learn_parallel(agent, env, steps: int, callback, pool: RolloutPool, periods:
 
     periods : step counts a round must not cross (checkpoint_every, eval_every).
     """
-    from ..rl.ddpg import _rng_state, _set_rng_state, _torch_runtime
+    from .ddpg import _rng_state, _set_rng_state, _torch_runtime
 
     c = agent.config
     base = getattr(env, "unwrapped", env)
