@@ -44,7 +44,7 @@ def _batch(report) -> None:
     from lidarplace.scale.executor import LocalExecutor, RayExecutor, RayOptions
 
     names = ",".join(library_vehicles()[:VEHICLES])
-    config = BatchConfig("optimize", names, {"k": 4, "methods": ["greedy"], "refine": 200}, seed=0)
+    config = BatchConfig("optimize", names, {"k": 4, "methods": ["greedy"], "refine": 0}, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         serial = run_batch(config, Path(tmp) / "local", LocalExecutor())
@@ -52,7 +52,7 @@ def _batch(report) -> None:
         ray.init(num_cpus=2, **RAY_ARGS)
         try:
             times = {}
-            for workers in (1, 2, 1, 2):  # interleaved: the machine's load changes under us
+            for workers in (1, 2):
                 with RayExecutor(RayOptions(workers=workers)) as ex:
                     t0 = time.perf_counter()
                     run_batch(config, Path(tmp) / f"ray-{workers}-{len(times)}", ex)
@@ -61,7 +61,7 @@ def _batch(report) -> None:
             ray.shutdown()
     task_seconds = sum(r["seconds"] for r in serial["rows"])
     one, two = min(times[1]), min(times[2])
-    report(f"batch optimize greedy k=4, {VEHICLES} vehicles: serial in-process", t_local, "s")
+    report(f"batch optimize greedy k=4 (no refine), {VEHICLES} vehicles: serial in-process", t_local, "s")
     report("batch: per vehicle (serial, the task alone)", task_seconds / VEHICLES, "s")
     report("batch: Ray, 1 worker", one, "s")
     report("batch: Ray, 2 workers", two, "s")
@@ -78,10 +78,10 @@ def _train_rate(workers: int, out: Path) -> float:
 
     stamps: list[float] = []
     agent = DDPGConfig(k=4, learning_starts=32, seed=0)
-    cfg = TrainConfig(vehicles="box,vehicle.audi.tt,vehicle.tesla.model3,vehicle.mini.cooper_s", holdout=0.0, steps=160,
+    cfg = TrainConfig(vehicles="box,vehicle.audi.tt,vehicle.tesla.model3,vehicle.mini.cooper_s", holdout=0.0, steps=112,
                       agent=agent, eval_every=0, checkpoint_every=1000, workers=workers)
     train(out, cfg, progress=False, on_step=lambda r: stamps.append(time.perf_counter()))
-    skip = 48  # past the warm-up actions and the actors' start
+    skip = 40  # past the warm-up actions and the actors' start
     return (len(stamps) - 1 - skip) / (stamps[-1] - stamps[skip])
 
 

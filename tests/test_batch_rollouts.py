@@ -65,3 +65,13 @@ def test_parallel_training_is_deterministic_and_resumes(ray_local, tmp_path):
 
     init = DDPG(_cfg(2).agent).nets.state_dict()
     assert any(not torch.equal(init[k], wa[k]) for k in wa)
+
+
+def test_resuming_with_another_worker_count_is_refused(tmp_path):
+    from lidarplace.errors import InputError
+
+    train(tmp_path / "r", TrainConfig(**{**_cfg(1).__dict__, "steps": 2}), progress=False)
+    with pytest.raises(InputError, match="workers"):
+        train(tmp_path / "r", TrainConfig(**{**_cfg(2).__dict__, "steps": 4}), progress=False)
+    with pytest.raises(InputError, match="--workers"):
+        TrainConfig(workers=0)

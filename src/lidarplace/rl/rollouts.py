@@ -36,13 +36,24 @@ def reward_of(env, index: int, turned: bool, action) -> tuple[float, list]:
     return float(score), [m.to_dict() for m in mounts]
 
 
+def env_kwargs(cfg) -> dict:
+    """The environment settings of a TrainConfig, as ``make_env`` passes them: plain values, so an
+    actor builds its environment without importing the agent (torch)."""
+    return {"k": cfg.agent.k, "n_points": cfg.agent.n_points, "lidar": cfg.lidar, "snap": cfg.snap,
+            "regions": cfg.regions, "action_frame": cfg.action_frame, "turn": cfg.turn, "climb": cfg.climb}
+
+
 class RewardWorker:
     """A Ray actor's state: its own environment over the training vehicles (built on the worker)."""
 
-    def __init__(self, specs: Sequence[dict], cfg):
-        from .train import VehicleSpec, make_env
+    def __init__(self, specs: Sequence[dict], kwargs: dict):
+        from ..vehicle import load_vehicle
+        from .env import LidarPlacementEnv
 
-        self.env = make_env([VehicleSpec.from_dict(s) for s in specs], cfg)
+        self.env = LidarPlacementEnv([load_vehicle(s["spec"], **s.get("options", {})) for s in specs], **kwargs)
+
+    def describe(self) -> dict:
+        return self.env.describe()
 
     def rewards(self, items: Sequence[tuple[int, bool, np.ndarray]]) -> list[tuple[float, list]]:
         return [reward_of(self.env, i, turned, a) for i, turned, a in items]
@@ -51,7 +62,7 @@ class RewardWorker:
 class RolloutPool:
     """N RewardWorker actors on Ray (an embedded local Ray with N CPUs unless one is running)."""
 
-    def __init__(self, specs: Sequence[dict], cfg, workers: int, address: str | None = None):
+    def __init__(self, specs: Sequence[dict], kwargs: dict, workers: int, address: str | None = None):
         import ray
 
         self._started = not ray.is_initialized()
@@ -59,8 +70,16 @@ class RolloutPool:
             kwargs = {"address": address} if address else {"num_cpus": workers}
             ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **kwargs)
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(RewardWorker)
-        self.actors = [actor.remote(list(specs), cfg) for _ in range(workers)]
+        self.actors = [actor.remote(list(specs), kwargs) for _ in range(workers)]
         self.workers = workers
+
+    def check(self, env) -> None:
+        """Raise RuntimeError unless every actor's environment is ``env``'s (vehicles and settings)."""
+        import ray
+
+        for d in ray.get([a.describe.remote() for a in self.actors]):
+            if d != env.describe():
+                raise RuntimeError("a rollout actor's environment differs from the learner's")
 
     def submit(self, items: list) -> list:
         """Refs of the rewards of ``items``, item j on actor j mod N."""
@@ -101,6 +120,7 @@ def learn_parallel(agent, env, steps: int, callback, pool: RolloutPool, periods:
     c = agent.config
     base = getattr(env, "unwrapped", env)
     agent._check_env(env)
+    pool.check(base)
     agent._env = base
     reset_seed = c.seed if agent.steps == 0 else None
     if agent.steps and agent._env_rng_state is not None:
@@ -140,4 +160,4 @@ def learn_parallel(agent, env, steps: int, callback, pool: RolloutPool, periods:
                         return
 
 
-__all__ = ["RewardWorker", "RolloutPool", "learn_parallel", "reward_of"]
+__all__ = ["RewardWorker", "RolloutPool", "env_kwargs", "learn_parallel", "reward_of"]

@@ -374,9 +374,9 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         if bar is not None:
             bar.start(agent.steps, cfg.steps)
         if cfg.workers > 1:  # parallel rewards on Ray actors (lidarplace.rl.rollouts)
-            from .rollouts import RolloutPool, learn_parallel
+            from .rollouts import RolloutPool, env_kwargs, learn_parallel
 
-            pool = RolloutPool([s.to_dict() for s in train_specs], cfg, cfg.workers)
+            pool = RolloutPool([s.to_dict() for s in train_specs], env_kwargs(cfg), cfg.workers)
             try:
                 learn_parallel(agent, env, cfg.steps, callback, pool, (cfg.checkpoint_every, cfg.eval_every))
             finally:
