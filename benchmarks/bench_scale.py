@@ -67,9 +67,10 @@ def _batch(report) -> None:
     report("batch: Ray, 2 workers", two, "s")
     report("batch: Ray scheduling per vehicle (1 worker - serial task time)", (one - task_seconds) / VEHICLES * 1e3, "ms")
     report("batch: 2 workers vs 1", one / two, "x", target=1.6, higher_is_better=True)
-    per = task_seconds / VEHICLES
+    core_seconds = two * 2 / VEHICLES  # what a vehicle costs one core on Ray, measured with 2 workers on 2 cores
+    report("batch: core-seconds per vehicle on Ray (2 workers x wall / vehicles)", core_seconds, "s")
     for nodes, cores in ((1, 2), (10, 16), (50, 16)):
-        report(f"on paper: 1,000 vehicles on {nodes} node(s) x {cores} cores", 1000 * per / (nodes * cores) / 60, "min")
+        report(f"on paper: 1,000 vehicles on {nodes} node(s) x {cores} cores", 1000 * core_seconds / (nodes * cores) / 60, "min")
 
 
 def _train_rate(workers: int, out: Path) -> float:

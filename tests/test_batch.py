@@ -178,3 +178,15 @@ def test_chunked_cache_equals_serial_cache(ray_local):
     assert np.array_equal(chunked.score_many(sets), serial.score_many(sets))
     local = build_cache_chunked(space, LocalExecutor(), chunks=3)
     assert np.array_equal(local.packed, serial.packed)
+
+
+def test_cache_chunks_give_the_same_rows(ray_local, tmp_path):
+    """--cache-chunks: each vehicle's cache cast in chunks over the Ray workers, then the same run."""
+    args = ["batch", "optimize", "--vehicles", "box,vehicle.audi.tt", "--k", "2", "--refine", "0", "--no-progress", "--json"]
+    assert main(args + ["--executor", "local", "--out", str(tmp_path / "plain")]) == 0
+    assert main(args + ["--cache-chunks", "3", "--out", str(tmp_path / "chunked")]) == 0
+    plain = json.loads((tmp_path / "plain" / "results.json").read_text())["rows"]
+    chunked = json.loads((tmp_path / "chunked" / "results.json").read_text())["rows"]
+    assert _comparable(chunked) == _comparable(plain)
+    for r in chunked:
+        assert list((tmp_path / "chunked" / r["run"] / "cache").glob("coverage-*.npz"))
