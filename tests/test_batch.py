@@ -190,3 +190,15 @@ def test_cache_chunks_give_the_same_rows(ray_local, tmp_path):
     assert _comparable(chunked) == _comparable(plain)
     for r in chunked:
         assert list((tmp_path / "chunked" / r["run"] / "cache").glob("coverage-*.npz"))
+
+
+def test_a_folder_in_use_is_refused(tmp_path):
+    from filelock import FileLock
+
+    from lidarplace.errors import InputError
+
+    tmp_path.mkdir(exist_ok=True)
+    with FileLock(str(tmp_path / ".batch.lock")):
+        with pytest.raises(InputError, match="another batch"):
+            run_batch(BatchConfig("evaluate", "box", {"at": ["0,0,1.835"]}), tmp_path, LocalExecutor())
+    assert run_batch(BatchConfig("evaluate", "box", {"at": ["0,0,1.835"]}), tmp_path, LocalExecutor())["finished"] == 1

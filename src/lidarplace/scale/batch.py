@@ -227,79 +227,98 @@ class BatchProgress:
     def done(self, row: dict) -> None: ...
 
 
+def _scan(out: Path, specs, config: BatchConfig) -> tuple[dict[int, dict], list[int]]:
+    """Rows of the vehicles finished before (resumed) and the indices still to run."""
+    rows, todo = {}, []
+    for i, spec in enumerate(specs):
+        folder = out / "vehicles" / slug(spec.spec)
+        saved = _resumable(folder, config.command, spec.spec, config.settings, config.seed)
+        if saved is None:
+            todo.append(i)
+            continue
+        rows[i] = {**row_of(spec.spec, config.command, *saved, str(folder.relative_to(out))), "resumed": True}
+    return rows, todo
+
+
+def _record(out: Path, spec, config: BatchConfig, value) -> dict:
+    """Write a finished vehicle's run folder (the task's config and result) and return its row."""
+    folder = out / "vehicles" / slug(spec.spec)
+    run = str(folder.relative_to(out))
+    if isinstance(value, BaseException):
+        first = str(value).splitlines()[0] if str(value) else ""
+        return failed_row(spec.spec, f"task lost: {type(value).__name__}: {first}", 0.0, run)
+    if value["status"] != "ok":
+        return failed_row(spec.spec, value["error"], value["seconds"], run)
+    write_run(folder, value["config"], value["result"])
+    write_json_atomic(folder / "task.json", {"command": config.command, "vehicle": spec.spec, "settings": config.settings,
+                                             "seed": config.seed, "seconds": value["seconds"]})
+    return {**row_of(spec.spec, config.command, value["config"], value["result"], value["seconds"], run),
+            "node": value.get("node")}
+
+
+def _prepared(config: BatchConfig, spec, folder: Path, prepare: Callable) -> dict:
+    """One vehicle run here after ``prepare`` (the chunked cache); bad input fails the vehicle alone."""
+    t0 = time.perf_counter()
+    try:
+        extra = prepare(spec, folder)
+    except InputError as exc:
+        return {"status": "failed", "error": str(exc), "seconds": time.perf_counter() - t0}
+    return run_vehicle(config.command, spec.to_dict(), {**config.settings, **extra}, config.seed)
+
+
 def run_batch(config: BatchConfig, out_dir: str | Path, executor, progress: BatchProgress | None = None,
               prepare: Callable | None = None) -> dict:
     """Run ``config`` on every vehicle with ``executor``; write DIR and return result.json's content.
 
-    prepare(spec, folder) : called in this process before a vehicle's task (the chunked coverage cache).
+    prepare(spec, folder) : called in this process before a vehicle's task, vehicle by vehicle (the
+    chunked coverage cache, whose chunks use the executor's workers).
     """
+    from filelock import FileLock, Timeout
+
     from ..rl.train import resolve_vehicles
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a directory")
     specs = resolve_vehicles(config.vehicles)
-    write_json_atomic(out / "config.json", config.to_dict())
-    t0 = time.perf_counter()
-    rows: dict[int, dict] = {}
-    todo = []
-    for i, spec in enumerate(specs):
-        folder = out / "vehicles" / slug(spec.spec)
-        saved = _resumable(folder, config.command, spec.spec, config.settings, config.seed)
-        if saved is not None:
-            rows[i] = {**row_of(spec.spec, config.command, saved[0], saved[1], saved[2], str(folder.relative_to(out))),
-                       "resumed": True}
-        else:
-            todo.append(i)
-    if progress is not None:
-        progress.start(len(specs), len(rows))
-        for i in sorted(rows):
-            progress.done(rows[i])
-
-    def finished(i: int, value) -> None:
-        spec = specs[i]
-        folder = out / "vehicles" / slug(spec.spec)
-        run = str(folder.relative_to(out))
-        if isinstance(value, BaseException):
-            row = failed_row(spec.spec, f"task lost: {type(value).__name__}: {str(value).splitlines()[0] if str(value) else ''}", 0.0, run)
-        elif value["status"] != "ok":
-            row = failed_row(spec.spec, value["error"], value["seconds"], run)
-        else:
-            write_run(folder, value["config"], value["result"])
-            write_json_atomic(folder / "task.json", {"command": config.command, "vehicle": spec.spec,
-                                                     "settings": config.settings, "seed": config.seed,
-                                                     "seconds": value["seconds"]})
-            row = {**row_of(spec.spec, config.command, value["config"], value["result"], value["seconds"], run),
-                   "node": value.get("node")}
-        rows[i] = row
-        _write_rows(out, [rows[j] for j in sorted(rows)])
+    out.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(out / ".batch.lock"))
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        raise InputError(f"--out {out}: another batch is running in this folder") from None
+    try:
+        write_json_atomic(out / "config.json", config.to_dict())
+        t0 = time.perf_counter()
+        rows, todo = _scan(out, specs, config)
         if progress is not None:
-            progress.done(row)
+            progress.start(len(specs), len(rows))
+            for i in sorted(rows):
+                progress.done(rows[i])
 
-    settings = dict(config.settings)
-    if prepare is not None:  # vehicle by vehicle: the executor's workers serve each one's cache chunks
-        for i in todo:
-            spec = specs[i]
-            folder = out / "vehicles" / slug(spec.spec)
-            t1 = time.perf_counter()
-            try:
-                extra = prepare(spec, folder)
-            except InputError as exc:
-                finished(i, {"status": "failed", "error": str(exc), "seconds": time.perf_counter() - t1})
-                continue
-            finished(i, run_vehicle(config.command, spec.to_dict(), {**settings, **extra}, config.seed))
-    else:
-        tasks = [(config.command, specs[i].to_dict(), settings, config.seed) for i in todo]
-        for n, value in executor.map(run_vehicle, tasks):
-            finished(todo[n], value)
-    ordered = [rows[j] for j in range(len(specs))]
-    _write_rows(out, ordered)
-    failed = [r for r in ordered if r["status"] != "ok"]
-    result = {"kind": "batch", "command": config.command, "vehicles": len(ordered), "finished": len(ordered) - len(failed),
-              "failed": len(failed), "resumed": sum(1 for r in ordered if r.get("resumed")),
-              "executor": getattr(executor, "name", "local"), "workers": getattr(executor, "workers", 1),
-              "seconds": time.perf_counter() - t0, "rows": ordered, "seed": config.seed}
-    write_run(out, config.to_dict(), result)
+        def finished(i: int, value) -> None:
+            rows[i] = _record(out, specs[i], config, value)
+            _write_rows(out, [rows[j] for j in sorted(rows)])
+            if progress is not None:
+                progress.done(rows[i])
+
+        if prepare is not None:
+            for i in todo:
+                finished(i, _prepared(config, specs[i], out / "vehicles" / slug(specs[i].spec), prepare))
+        else:
+            tasks = [(config.command, specs[i].to_dict(), dict(config.settings), config.seed) for i in todo]
+            for n, value in executor.map(run_vehicle, tasks):
+                finished(todo[n], value)
+        ordered = [rows[j] for j in range(len(specs))]
+        _write_rows(out, ordered)
+        failed = sum(1 for r in ordered if r["status"] != "ok")
+        result = {"kind": "batch", "command": config.command, "vehicles": len(ordered), "finished": len(ordered) - failed,
+                  "failed": failed, "resumed": sum(1 for r in ordered if r.get("resumed")),
+                  "executor": getattr(executor, "name", "local"), "workers": getattr(executor, "workers", 1),
+                  "seconds": time.perf_counter() - t0, "rows": ordered, "seed": config.seed}
+        write_run(out, config.to_dict(), result)
+    finally:
+        lock.release()
     return read_json(out / "result.json")
 
 
