@@ -151,6 +151,8 @@ def test_bad_options_exit_2(tmp_path):
     assert main(["batch", "optimize", "--vehicles", "box", "--method", "nope", "--out", str(tmp_path)]) == 2
     assert main(["batch", "optimize", "--vehicles", "box", "--executor", "dask", "--out", str(tmp_path)]) == 2
     assert main(["batch", "optimize", "--vehicles", "box", "--executor", "local", "--address", "x:1", "--out", str(tmp_path)]) == 2
+    # nothing listens there: one line and exit 2 at once, not Ray's minutes of retries
+    assert main(["batch", "optimize", "--vehicles", "box", "--address", "127.0.0.1:1", "--out", str(tmp_path)]) == 2
 
 
 def test_batch_place_matches_single_place(tmp_path):

@@ -39,6 +39,22 @@ class RayOptions:
         return {"address": self.address, "workers": self.workers}
 
 
+def check_address(address: str, timeout: float = 5.0) -> None:
+    """InputError unless something listens at a HOST:PORT address (Ray itself retries a wrong one for
+    minutes); ``auto`` and ``ray://`` addresses are left to Ray."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if address == "auto" or "://" in address or not sep:
+        return
+    if not port.isdigit():
+        raise InputError(f"--address {address}: expected HOST:PORT, e.g. 10.0.0.1:6379")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise InputError(f"--address {address}: no Ray cluster answers there ({exc.strerror or exc})") from None
+
+
 def start_ray(options: RayOptions) -> bool:
     """Connect to Ray (unless this process already is); True when this call started it."""
     import ray
@@ -47,6 +63,7 @@ def start_ray(options: RayOptions) -> bool:
         return False
     kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
     if options.address:
+        check_address(options.address)
         kwargs["address"] = options.address
     else:
         kwargs["num_cpus"] = options.workers or os.cpu_count() or 1
