@@ -3,6 +3,12 @@ worker count give the same policy twice."""
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -42,17 +48,41 @@ def _cfg(workers: int) -> TrainConfig:
                        checkpoint_every=10, workers=workers)
 
 
+def _kill_one_actor(killed: list) -> None:
+    """SIGKILL the first process Ray titled ``ray::RewardWorker`` (within 120 s)."""
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        for pid in os.listdir("/proc"):
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes() if pid.isdigit() else b""
+            except OSError:
+                continue
+            if cmd.startswith(b"ray::RewardWorker"):
+                time.sleep(0.5)
+                os.kill(int(pid), signal.SIGKILL)
+                killed.append((int(pid), time.time()))
+                return
+        time.sleep(0.05)
+
+
 def _weights(run) -> dict:
     return torch.load(run / "policy.pt", weights_only=True)["nets"]
 
 
 @pytest.mark.slow
 def test_parallel_training_is_deterministic_and_resumes(ray_local, tmp_path):
-    """Twice with the same seed and 2 workers, the second run interrupted at step 10 and resumed:
-    the same rewards, losses and policy."""
+    """Twice with the same seed and 2 workers, the second run interrupted at step 6 and resumed, with
+    a reward actor killed: the same rewards, losses and policy."""
     a = train(tmp_path / "a", _cfg(2), progress=False)
-    train(tmp_path / "b", TrainConfig(**{**_cfg(2).__dict__, "steps": 10}), progress=False)
-    b = train(tmp_path / "b", _cfg(2), progress=False)
+    train(tmp_path / "b", TrainConfig(**{**_cfg(2).__dict__, "steps": 6}), progress=False)
+    killed: list[int] = []
+    thread = threading.Thread(target=_kill_one_actor, args=(killed,), daemon=True)
+    thread.start()  # a reward actor SIGKILLed while the resumed run trains: Ray restarts it, the task is retried
+    stamps: list[float] = []
+    b = train(tmp_path / "b", _cfg(2), progress=False, on_step=lambda r: stamps.append(time.time()))
+    thread.join()
+    assert killed, "no reward actor was found to kill"
+    assert killed[0][1] < stamps[-1], "the actor was killed only after training ended"
     assert a["steps"] == b["steps"] == 20
     wa, wb = _weights(tmp_path / "a"), _weights(tmp_path / "b")
     assert all(torch.equal(wa[k], wb[k]) for k in wa)

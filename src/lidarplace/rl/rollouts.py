@@ -11,8 +11,11 @@ evaluation step, so those see the same state as in an uninterrupted run)::
     3. meanwhile the learner makes B x updates_per_step updates on the replay buffer as it was
     4. the rewards come back; the B transitions enter the buffer in order; the callback sees each step
 
-Nothing depends on which actor finishes first, so a run is the same for a given seed and N, run
-twice, resumed from a checkpoint, or with an actor killed and restarted by Ray (``max_restarts``).
+Rounds start at multiples of N and are cut at checkpoint and evaluation steps, so where they fall
+depends on the step alone. Nothing depends on which actor finishes first, so a run is the same for
+a given seed and N: run twice, resumed from a checkpoint (every checkpoint ends a round; a run
+stopped by Ctrl-C inside a round resumes to another, equally valid run), or with an actor killed
+and restarted by Ray (``max_restarts``, ``max_task_retries``).
 It is not the serial run (``--workers 1``): there a step's update already sees its own transition,
 here the updates of a round see the rounds before it.
 """
@@ -127,7 +130,7 @@ def learn_parallel(agent, env, steps: int, callback, pool: RolloutPool, periods:
         _set_rng_state(base.np_random, agent._env_rng_state)
     with _torch_runtime(c.torch_threads):
         while agent.steps < steps:
-            n = min(pool.workers, steps - agent.steps)
+            n = min(pool.workers - agent.steps % pool.workers, steps - agent.steps)  # rounds at multiples of N
             for p in periods:
                 if p > 0:
                     n = min(n, p - agent.steps % p)
