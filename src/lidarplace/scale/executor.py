@@ -59,11 +59,12 @@ def start_ray(options: RayOptions) -> bool:
     """Connect to Ray (unless this process already is); True when this call started it."""
     import ray
 
+    if options.address:
+        check_address(options.address)
     if ray.is_initialized():
         return False
     kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
     if options.address:
-        check_address(options.address)
         kwargs["address"] = options.address
     else:
         kwargs["num_cpus"] = options.workers or os.cpu_count() or 1
