@@ -32,6 +32,8 @@ def report(
         check_out_file(out)
     # seed: the report draws nothing at random; accepted so every command takes --seed.
     del seed
+    from ..report.fleet import is_fleet_dir, write_fleet_report
+
     if rig is not None:  # score the rig into RUN_DIR first (issue 13), then report that run
         from .evaluate import evaluate
 
@@ -40,9 +42,12 @@ def report(
         from ..errors import InputError
 
         raise InputError("--vehicle, --lidar and --rig-origin go with --rig (a run's report reads its result.json)")
-    read_result(run_dir)  # refuse a result.json of the wrong layout before any work, naming the field
+    fleet = is_fleet_dir(run_dir)  # batch and sweep folders
+    if not fleet:
+        read_result(run_dir)  # refuse a result.json of the wrong layout before any work, naming the field
+    write = write_fleet_report if fleet else write_report
     with progress_bar("writing the report", not no_progress) as update:
-        path = write_report(run_dir, out)
+        path = write(run_dir, out)
         if update is not None:
             update(1, 1)
     size = path.stat().st_size / 1e6
