@@ -190,6 +190,23 @@ class Evaluator:
             timings={"check": t1 - t0, "visibility": t2 - t1, "score": t3 - t2, "total": t3 - t0},
         )
 
+    def sensors(self, mounts: Sequence[Mount]) -> list[SensorPose]:
+        """The placement as sensor poses (model per mount)."""
+        models = _as_models(self.lidar, len(mounts))
+        return [SensorPose(md, mt) for md, mt in zip(models, mounts)]
+
+    def blind_zone(self, mounts: Sequence[Mount], spec=None):
+        """The ground blind zone of a placement (:mod:`lidarplace.blindzone`)."""
+        from .blindzone import blind_zone
+
+        return blind_zone(self.caster, self.sensors(tuple(mounts)), spec, self.vehicle.vertices)
+
+    def targets(self, mounts: Sequence[Mount], spec=None):
+        """Points on the standard targets around the vehicle (:mod:`lidarplace.targets`)."""
+        from .targets import points_on_targets
+
+        return points_on_targets(self.caster, self.sensors(tuple(mounts)), self.vehicle.bounds, spec)
+
     def multires(self, mounts: Sequence[Mount], grids: Sequence[int] = MULTIRES_GRIDS) -> dict:
         """Berens et al.'s multi-resolution score: %LO over azimuth grids with N_h = grid / 15,
         and the normalised area under that curve."""

@@ -23,6 +23,11 @@ def evaluate(
     threshold: ThresholdOpt = 1,
     sector: Annotated[Optional[list[str]], typer.Option("--sector", help="Sector weight NAME=W (front, left, back, right); repeatable.")] = None,
     multires: Annotated[bool, typer.Option("--multires", help="Also the multi-resolution score (grids 120..1200).")] = False,
+    metric: Annotated[Optional[list[str]], typer.Option("--metric", help="Also: blind-zone (ground blind zone) or targets (points on pedestrian, cyclist, car); repeatable.")] = None,
+    blind_bin: Annotated[float, typer.Option("--blind-bin", help="blind-zone: azimuth bin, degrees.")] = 1.0,
+    blind_radius: Annotated[Optional[list[float]], typer.Option("--blind-radius", help="blind-zone: radius of a reported blind area, metres (default 5 and 10; the range is added); repeatable.")] = None,
+    target: Annotated[Optional[list[str]], typer.Option("--target", help="targets: class pedestrian, cyclist or car (default all); repeatable.")] = None,
+    min_points: Annotated[int, typer.Option("--min-points", help="targets: returns a target needs to be detectable.")] = 5,
     no_bodies: Annotated[bool, typer.Option("--no-bodies", help="Ignore occlusion by the other sensors' bodies.")] = False,
     radius: RadiusOpt = 10.0,
     height: HeightOpt = 4.0,
@@ -61,11 +66,16 @@ def evaluate(
     data["vehicle"] = {"name": veh.name, "source": veh.source, "size": [float(x) for x in veh.size]}
     if multires:
         data["multires"] = ev.multires(mounts)
+    from .metrics import extra_metrics, metric_options
+
+    extra_options = metric_options(metric, blind_bin, blind_radius, target, min_points, not no_bodies)
+    extra, extra_objects = extra_metrics(ev, mounts, extra_options)
+    data.update(extra)
     if out is not None:
         config = {"command": "evaluate", "vehicle": vehicle, "lidar": model.to_dict(), "at": at,
                   "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
                   "cylinder": ev.cylinder.to_dict(), "import": import_options(scale, units, up, forward),
-                  "backend": backend, "seed": seed}
+                  "backend": backend, "seed": seed, **({"metrics": extra_options} if extra_options["metrics"] else {})}
         record = vehicle_record(veh, import_options(scale, units, up, forward))
         write_run(out, config, {"kind": "evaluate", **data, "vehicle": record, "counts": result.counts.tolist(),
                                 "visibility": result.visibility.astype(int).tolist()})
@@ -75,12 +85,20 @@ def evaluate(
             except ImportError:
                 raise InputError("--plot: the figures module is not installed in this build") from None
             evaluation_figures(veh, result, out, progress=not no_progress, evaluator=ev)
+            if extra_objects:
+                from ..report.beyond import metric_figures
+
+                metric_figures(veh, extra_objects, out)
     elif plot:
         raise InputError("--plot needs --out RUN_DIR to write the figures into")
     if json_out:
         typer.echo(to_json(data))
         return
     _print_table(data)
+    if extra:
+        from .metrics import print_metrics
+
+        print_metrics(extra)
 
 
 def _print_table(data: dict) -> None:

@@ -314,6 +314,12 @@ def result_figures(result: Mapping, run_dir: Path | None = None) -> tuple[list[t
         attempt("critic", "The critic's Q over the surface beside the true %LO.",
                 lambda: F.critic_figure(critic.get("points") or critic.get("positions"), critic["q"],
                                         critic.get("true") or critic.get("lo"), verts, faces, critic.get("normals")))
+    from .beyond import beyond_figures  # blind zone, targets, budget, family (issue 16)
+
+    try:
+        made += [(name, caption, F.figure_bytes(fig, "png")) for name, caption, fig in beyond_figures(result)]
+    except (InputError, ValueError, TypeError, KeyError, IndexError) as exc:
+        notes.append(f"beyond-the-cylinder figures: not drawn ({exc})")
     return made, notes
 
 
@@ -446,6 +452,9 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
                                ("Training", _curve_table(result), "training")):
         if table:
             parts.append(_section(title_, table, sid))
+    from .beyond import beyond_sections
+
+    parts += [_section(title_, body_, sid) for title_, body_, sid in beyond_sections(result)]
 
     made, notes = result_figures(result, run_dir)
     figs = [_img(data, "image/png", caption, name) for name, caption, data in made]

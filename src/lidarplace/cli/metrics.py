@@ -1,0 +1,98 @@
+"""`evaluate --metric blind-zone|targets`: the metrics beyond the cylinder, parsed, computed and printed."""
+
+from __future__ import annotations
+
+import math
+
+METRICS = ("lo", "blind-zone", "targets")
+"""What `--metric` accepts; lo (%LO_k) is always computed."""
+
+
+def metric_options(metrics, bin_deg, radii, classes, min_points, bodies) -> dict:
+    """The extra metrics' settings as plain data (they go into config.json)."""
+    from ..errors import InputError
+
+    chosen = []
+    for m in metrics or []:
+        for part in str(m).split(","):
+            part = part.strip()
+            if part not in METRICS:
+                raise InputError(f"--metric {part!r}: known {', '.join(METRICS)}")
+            if part != "lo" and part not in chosen:
+                chosen.append(part)
+    return {"metrics": chosen, "bin_deg": float(bin_deg), "radii": [float(r) for r in (radii or [5.0, 10.0])],
+            "classes": list(classes or ["pedestrian", "cyclist", "car"]), "min_points": int(min_points),
+            "occlude_bodies": bool(bodies)}
+
+
+def blind_spec(options: dict):
+    from ..blindzone import BlindZoneSpec
+
+    return BlindZoneSpec(options["bin_deg"], tuple(options["radii"]), options["occlude_bodies"])
+
+
+def target_spec(options: dict):
+    from ..targets import TargetSpec
+
+    return TargetSpec(tuple(options["classes"]), options["min_points"], occlude_bodies=options["occlude_bodies"])
+
+
+def extra_metrics(evaluator, mounts, options: dict) -> tuple[dict, dict]:
+    """(JSON-ready results, the result objects for figures) of the chosen extra metrics."""
+    import logging
+    import time
+
+    data, objects = {}, {}
+    if "blind-zone" in options["metrics"]:
+        spec = blind_spec(options)
+        steps = [m.horizontal_fov / m.n_azimuth for m in _models(evaluator, mounts)]
+        if max(steps) > spec.bin_deg:
+            logging.getLogger(__name__).warning(
+                "blind zone: bins of %g deg are finer than the pattern's %.3g deg azimuth step: some bins hold no ray",
+                spec.bin_deg, max(steps))
+        t0 = time.perf_counter()
+        bz = evaluator.blind_zone(mounts, spec)
+        data["blind_zone"] = {**bz.to_dict(), "seconds": time.perf_counter() - t0}
+        objects["blind_zone"] = bz
+    if "targets" in options["metrics"]:
+        t0 = time.perf_counter()
+        tr = evaluator.targets(mounts, target_spec(options))
+        data["targets"] = {**tr.to_dict(), "seconds": time.perf_counter() - t0}
+        objects["targets"] = tr
+    return data, objects
+
+
+def _models(evaluator, mounts):
+    return [s.model for s in evaluator.sensors(tuple(mounts))]
+
+
+def print_metrics(data: dict) -> None:
+    from rich.table import Table
+
+    from .common import console
+
+    con = console()
+    if "blind_zone" in data:
+        bz = data["blind_zone"]
+        seen = [x for x in bz["nearest_m"] if x is not None]
+        areas = "   ".join(f"within {r} m: {a:.2f} m^2" for r, a in bz["area_m2"].items())
+        con.print(f"ground blind zone ({bz['bin_deg']:g} deg bins): {areas}")
+        if seen:
+            con.print(f"  nearest ground seen: {min(seen):.2f} m to {max(seen):.2f} m from the centre; "
+                      f"{len(bz['nearest_m']) - len(seen)} bins see no ground in range")
+        else:
+            con.print("  no ground is seen within range in any bin")
+    if "targets" in data:
+        tg = data["targets"]
+        t = Table(title=f"detectable targets (>= {tg['min_points']} points), fraction of azimuths")
+        t.add_column("distance [m]", justify="right")
+        for name in tg["classes"]:
+            t.add_column(name, justify="right")
+        for i, dist in enumerate(tg["distances_m"]):
+            t.add_row(f"{dist:.1f}", *[f"{tg['per_class'][c]['detectable_fraction'][i]:.0%}" for c in tg["classes"]])
+        con.print(t)
+        for name in tg["classes"]:
+            far = [x for x in tg["per_class"][name]["farthest_detectable_m"] if x is not None]
+            worst = "never" if len(far) < len(tg["azimuth_deg"]) else f"{min(far):.1f} m"
+            con.print(f"  {name}: farthest detectable range, worst azimuth {worst}, best "
+                      f"{(max(far) if far else math.nan):.1f} m")
