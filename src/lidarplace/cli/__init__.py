@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 # Command modules: each adds its commands to `app` on import.
-_COMMANDS = ("evaluate", "vehicles", "optimize", "rl", "report")
+_COMMANDS = ("evaluate", "vehicles", "optimize", "rl", "report", "beyond")
 
 
 def _register() -> None:

@@ -1,0 +1,154 @@
+"""`lidarplace budget` (which sensors to buy and where) and `lidarplace family` (one rig for several vehicles)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Optional
+
+import typer
+
+from . import app
+from .common import JsonOpt, NoProgressOpt, OutOpt, SeedOpt, VehicleOpt, console
+
+ObjectiveOpt = Annotated[str, typer.Option("--objective", help="lo (%LO_k), blind:R (seen ground within R m), or targets:CLASS[:LO-HI] (detectable fraction in a distance band, m).")]
+RegionsOpt = Annotated[str, typer.Option("--regions", help="Surface regions for candidates, comma-separated (roof, bonnet, boot, ...).")]
+SpacingOpt = Annotated[float, typer.Option("--spacing", help="Candidate grid spacing, metres.")]
+TimeOpt = Annotated[float, typer.Option("--time-limit", help="Seconds per MILP solve.")]
+KOpt = Annotated[int, typer.Option("--k", help="%LO_k's k: how many sensors on a cell count (lo objective).")]
+MinPointsOpt = Annotated[int, typer.Option("--min-points", help="targets objective: points a target needs.")]
+
+
+def parse_models(text: str) -> list[tuple[object, float]]:
+    """``vlp16=4000,os1-128=12000`` -> [(LidarModel, price)]."""
+    from ..errors import InputError
+    from ..lidar import get_lidar
+
+    out = []
+    for item in [p.strip() for p in str(text).split(",") if p.strip()]:
+        name, sep, price = item.partition("=")
+        if not sep:
+            raise InputError(f"--models {item!r}: expected MODEL=PRICE, e.g. vlp16=4000")
+        try:
+            value = float(price)
+        except ValueError:
+            raise InputError(f"--models {item!r}: price {price!r} is not a number") from None
+        if not value > 0 or value != value or value == float("inf"):
+            raise InputError(f"--models {item!r}: the price must be a positive number")
+        out.append((get_lidar(name.strip()), value))
+    if not out:
+        raise InputError("--models: give at least one MODEL=PRICE")
+    if len({m.name for m, _ in out}) != len(out):
+        raise InputError(f"--models {text!r}: a model is listed twice")
+    return out
+
+
+def _progress(enabled: bool, what: str):
+    con = console(stderr=True)
+    state = {"last": -1}
+
+    def report(done: int, total: int, *_):
+        step = max(1, total // 10)
+        if enabled and (done == total or done // step != state["last"]):
+            state["last"] = done // step
+            con.print(f"{what}: {done}/{total}")
+    return report
+
+
+@app.command()
+def budget(
+    models: Annotated[str, typer.Option("--models", help="Sensor models with their prices: MODEL=PRICE,... e.g. vlp16=4000,os1-128=12000.")],
+    vehicle: VehicleOpt = "box",
+    budget_: Annotated[Optional[float], typer.Option("--budget", help="Total budget: maximise the score within it.")] = None,
+    min_score: Annotated[Optional[float], typer.Option("--min-score", help="Minimum score: minimise the cost reaching it.")] = None,
+    objective: ObjectiveOpt = "lo",
+    k: KOpt = 4,
+    max_sensors: Annotated[Optional[int], typer.Option("--max-sensors", help="At most this many sensors.")] = None,
+    regions: RegionsOpt = "roof",
+    spacing: SpacingOpt = 0.25,
+    min_points: MinPointsOpt = 5,
+    pareto: Annotated[bool, typer.Option("--pareto/--no-pareto", help="Also the Pareto front of cost against score over the budgets up to --budget.")] = False,
+    time_limit: TimeOpt = 60.0,
+    seed: SeedOpt = 0,
+    out: OutOpt = None,
+    json_out: JsonOpt = False,
+    no_progress: NoProgressOpt = False,
+) -> None:
+    """Which sensors to buy and where to mount them: the best score within a budget, or the cheapest rig
+    reaching a score, solved exactly (MILP) over positions x models, with a certificate."""
+    from ..errors import InputError
+    from ..optimize.beyond_run import run_budget
+    from ..runio import to_json, write_run
+
+    priced = parse_models(models)
+    if (budget_ is None) == (min_score is None):
+        raise InputError("give either --budget (maximise the score) or --min-score (minimise the cost)")
+    if pareto and budget_ is None:
+        raise InputError("--pareto sweeps the budgets up to --budget: give --budget")
+    config = {"command": "budget", "vehicle": vehicle, "models": {m.name: p for m, p in priced}, "budget": budget_,
+              "min_score": min_score, "objective": objective, "k": k, "max_sensors": max_sensors, "regions": regions,
+              "spacing": spacing, "min_points": min_points, "pareto": pareto, "time_limit": time_limit, "seed": seed}
+    result = run_budget(vehicle, priced, budget_, min_score, objective, k, max_sensors, regions, spacing, min_points,
+                        pareto, time_limit, progress=_progress(not no_progress, "candidates cast"))
+    if out is not None:
+        write_run(out, config, result)
+    if json_out:
+        typer.echo(to_json({k_: v for k_, v in result.items() if k_ != "vehicle"}))
+        return
+    _print_budget(result)
+
+
+def _print_budget(result: dict) -> None:
+    from .common import mounts_table
+
+    con = console()
+    cert = result["certificate"]
+    con.print(mounts_table(result["mounts"], f"rig on {result['vehicle']['name']}: " + ", ".join(result["lidars"])))
+    con.print(f"cost {result['cost']:g}   score {result['score']:.5f} ({cert['objective']})   full score {result['score_full']:.5f}")
+    bound = "none" if cert["bound"] is None else f"{cert['bound']:.6g}"
+    label = "proved optimal" if cert["proved"] else f"not proved (gap {cert['gap']})"
+    con.print(f"MILP over {cert['candidates']} candidates: bound {bound}, {label}, {cert['seconds']:.1f} s")
+    for p in result.get("pareto", []):
+        con.print(f"  pareto: budget {p['budget']:g} -> cost {p['cost']:g}, score {p['score']:.5f} [{p['label']}]"
+                  f"{'' if p['proved'] else ' (not proved)'}")
+
+
+@app.command()
+def family(
+    vehicles: Annotated[str, typer.Option("--vehicles", help="Comma-separated vehicles (library names, variant:NAME:SEED, mesh files) or a folder of meshes.")],
+    k: Annotated[int, typer.Option("--k", help="Number of sensors in the rig.")] = 4,
+    lidar: Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset of every sensor.")] = "thesis",
+    aggregate: Annotated[str, typer.Option("--aggregate", help="mean or worst: the family score over the vehicles.")] = "mean",
+    objective: ObjectiveOpt = "lo",
+    spacing: SpacingOpt = 0.25,
+    min_points: MinPointsOpt = 5,
+    time_limit: TimeOpt = 60.0,
+    seed: SeedOpt = 0,
+    out: OutOpt = None,
+    json_out: JsonOpt = False,
+    no_progress: NoProgressOpt = False,
+) -> None:
+    """One rig for a vehicle family: k mounts in a frame relative to the roof's front centre, snapped
+    to each vehicle's roof, maximising the mean or worst-case score (MILP), with each vehicle's loss
+    against its own optimum."""
+    from ..optimize.beyond_run import run_family
+    from ..runio import to_json, write_run
+
+    config = {"command": "family", "vehicles": vehicles, "k": k, "lidar": lidar, "aggregate": aggregate,
+              "objective": objective, "spacing": spacing, "min_points": min_points, "time_limit": time_limit, "seed": seed}
+    from ..rl.train import resolve_vehicles
+    from ..vehicle import load_vehicle
+
+    loaded = [load_vehicle(s.spec, **dict(s.options)) for s in resolve_vehicles(vehicles)]
+    result = run_family(loaded, k, lidar, aggregate, objective, spacing, min_points, time_limit,
+                        progress=_progress(not no_progress, "vehicles"))
+    if out is not None:
+        write_run(out, config, result)
+    if json_out:
+        typer.echo(to_json(result))
+        return
+    con = console()
+    cert = result["certificate"]
+    con.print(f"family rig ({aggregate} over {len(result['family'])} vehicles): score {cert['score']:.5f}, "
+              f"bound {cert['bound']}, {'proved optimal' if cert['proved'] else 'not proved'} ({cert['objective']})")
+    for r in result["family"]:
+        con.print(f"  {r['vehicle']}: family {r['family_score']:.5f}, own optimum {r['own_score']:.5f}, loss {r['loss']:.5f}"
+                  f"{'' if r['own_proved'] else ' (own optimum not proved)'}")

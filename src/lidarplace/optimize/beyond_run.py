@@ -1,0 +1,143 @@
+"""Runs of the budget and family problems: candidates from a search space, tables, MILP, full re-scoring,
+and the result.json content (what `lidarplace budget` and `lidarplace family` write)."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from ..errors import InputError
+from ..evaluate import Evaluator
+from ..lidar import get_lidar
+from ..raycast import SensorPose
+from ..runio import vehicle_record
+from ..vehicle import load_vehicle
+from .budget import SolveConfig, affordable_costs, pareto_front, separation_rows, solve_budget
+from .objectives import candidate_table, parse_objective
+from .space import SearchSpace, SpaceConfig
+
+
+def _regions(text: str) -> tuple[str, ...]:
+    parts = tuple(p.strip() for p in str(text).split(",") if p.strip())
+    if not parts:
+        raise InputError("--regions: name at least one region (roof, bonnet, ...)")
+    return parts
+
+
+def candidates(vehicle, models, regions, spacing) -> tuple[SearchSpace, list[SensorPose]]:
+    """The search space of ``models`` on ``vehicle`` and its candidates, model-major (j = t n + e)."""
+    cfg = SpaceConfig(k=len(models), lidar=tuple(models) if len(models) > 1 else models[0],
+                      regions=_regions(regions), spacing=spacing)
+    space = SearchSpace(vehicle, cfg)
+    sensors = []
+    for t, model in enumerate(space.model_types):
+        slot = int(np.flatnonzero(space.slot_type == t)[0])
+        sensors += [SensorPose(model, space.mount(e, slot)) for e in range(space.n)]
+    return space, sensors
+
+
+def _evaluators(vehicle):
+    cache = {}
+
+    def get(model):
+        if model not in cache:
+            cache[model] = Evaluator(vehicle, model)
+        return cache[model]
+    return get
+
+
+def full_score(objective: dict, vehicle, sensors: list[SensorPose], k: int, min_points: int) -> float:
+    """The objective of a rig with every blocker (the other sensors' bodies too), unrounded."""
+    if not sensors:
+        return 0.0
+    ev = Evaluator(vehicle, [s.model for s in sensors])
+    mounts = [s.mount for s in sensors]
+    if objective["kind"] == "lo":
+        from ..occupancy import occupancy
+
+        return float(occupancy(ev.evaluate(mounts, check=False).counts, k))
+    if objective["kind"] == "blind":
+        r = objective["radius"]
+        return 1.0 - ev.blind_zone(mounts).area(r) / (math.pi * r * r)
+    from ..targets import TargetSpec
+
+    result = ev.targets(mounts, TargetSpec(classes=(objective["class"],), min_points=min_points))
+    return result.band_fraction(objective["class"], *objective["band"])
+
+
+def _rig_label(sensors: list[SensorPose]) -> str:
+    counts = Counter(s.model.name for s in sensors)
+    return " + ".join(f"{n} x {name}" for name, n in sorted(counts.items())) or "no sensor"
+
+
+def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensors, regions, spacing, min_points,
+               pareto, time_limit, progress=None) -> dict:
+    """Solve the budget problem (see :mod:`lidarplace.optimize.budget`); returns result.json's content."""
+    from .milp import clique_cover
+
+    objective = parse_objective(objective_text)
+    veh = load_vehicle(vehicle)
+    models = [m for m, _ in priced]
+    price = {m.name: p for m, p in priced}
+    space, sensors = candidates(veh, models, regions, spacing)
+    prices = np.array([price[s.model.name] for s in sensors])
+    table = candidate_table(objective, _evaluators(veh), sensors, k, min_points, progress=progress)
+    sep = separation_rows(space.n, space.n_types, clique_cover(space))
+    config = SolveConfig(time_limit)
+    answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config)
+    rig = [sensors[j] for j in np.flatnonzero(answer["chosen"])]
+    result = {
+        "kind": "budget", "vehicle": vehicle_record(veh), "objective": objective, "objective_name": table.name,
+        "mounts": [s.mount.to_dict() for s in rig], "lidars": [s.model.name for s in rig], "rig": _rig_label(rig),
+        "cost": answer["cost"], "score": answer["score"], "score_full": full_score(objective, veh, rig, k, min_points),
+        "certificate": answer["certificate"],
+        "candidates": {"positions": space.n, "models": list(price), "prices": price, "total": len(sensors)},
+        "note": ("score and certificate are of the cached objective (vehicle occlusion only; blind-area distances "
+                 "rounded up to the table's step); score_full adds the other sensors' bodies"),
+    }
+    if pareto:
+        budgets = affordable_costs(list(price.values()), budget, max_sensors or 8)
+        front = pareto_front(table, prices, budgets, sep, max_sensors, config)
+        result["pareto"] = [{"budget": p["budget"], "cost": p["cost"], "score": p["score"],
+                             "proved": p["certificate"]["proved"], "bound": p["certificate"]["bound"],
+                             "label": _rig_label([sensors[j] for j in np.flatnonzero(p["chosen"])])} for p in front]
+    return result
+
+
+def run_family(vehicles, k, lidar, aggregate, objective_text, spacing, min_points, time_limit, progress=None) -> dict:
+    """Solve the family problem (see :mod:`lidarplace.optimize.family`); ``vehicles`` : Vehicle objects or specs."""
+    from .family import Member, family_rig, roof_front_centre
+    from .milp import clique_cover
+
+    objective = parse_objective(objective_text)
+    model = get_lidar(lidar)
+    vehicles = [load_vehicle(v) for v in vehicles]
+    if len(vehicles) < 2:
+        raise InputError("--vehicles: a family needs at least two vehicles")
+    members, spaces = [], []
+    for i, veh in enumerate(vehicles):
+        space, sensors = candidates(veh, [model], "roof", spacing)
+        table = candidate_table(objective, _evaluators(veh), sensors, k, min_points)
+        plan = np.array([[s.mount.x, s.mount.y] for s in sensors])
+        members.append(Member(veh.name, plan, roof_front_centre(plan), table, tuple(clique_cover(space)),
+                              float(space.min_separation)))
+        spaces.append((space, sensors))
+        if progress is not None:
+            progress(i + 1, len(vehicles))
+    out = family_rig(members, k, spacing, aggregate, SolveConfig(time_limit))
+    rows = []
+    for (space, sensors), row, veh in zip(spaces, out["rows"], vehicles):
+        rig = [sensors[e] for e in row["family_elements"]]
+        rows.append({**row, "mounts": [s.mount.to_dict() for s in rig],
+                     "own_mounts": [sensors[e].mount.to_dict() for e in row["own_elements"]],
+                     "family_score_full": full_score(objective, veh, rig, k, min_points)})
+    return {"kind": "family", "objective": objective, "objective_name": members[0].table.name, "aggregate": aggregate,
+            "lidar": model.name, "k": k, "frame": "offsets (dx, dy) in metres from the roof's front centre (dx < 0: back)",
+            "offsets": out["offsets"], "shared_candidates": out["candidates"], "score": out["score"],
+            "certificate": out["certificate"], "family": rows,
+            "vehicles": [{"name": v.name, "size": [float(x) for x in v.size]} for v in vehicles]}
+
+
+__all__ = ["candidates", "full_score", "run_budget", "run_family"]

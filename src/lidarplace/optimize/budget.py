@@ -1,0 +1,270 @@
+"""Sensor choice under a budget: which models to buy and where to mount them, solved exactly by a
+MILP (HiGHS through scipy.optimize.milp, as :mod:`lidarplace.optimize.milp`).
+
+Candidates are positions x sensor models (``j = t * n + e``: model type t on element e of a
+:class:`SearchSpace`), each model with the user's price. ``x_j`` binary; one sensor per element;
+elements closer than the separation never both (the clique rows of :func:`milp.clique_cover`). The
+objective is a :class:`~lidarplace.optimize.objectives.Table` (%LO_k with a fixed k, the seen ground
+disc, or a detectable fraction); its items get variables y as the objectives module describes, so
+
+    maximise score(x)  subject to  sum_j price_j x_j <= budget        (mode "budget"), or
+    minimise sum_j price_j x_j  subject to  score(x) >= min_score     (mode "min-cost").
+
+The certificate is of the MILP's own objective (the table's cached score: vehicle occlusion only),
+with HiGHS's dual bound; the answer is then re-scored with the other sensors' bodies (``score_full``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import Bounds, LinearConstraint, milp
+
+from ..errors import InputError
+from .objectives import Table
+
+SCALE = 1e4
+"""Score units in the MILP's rows and objective (scores are fractions: keeps HiGHS's tolerances meaningful)."""
+
+
+@dataclass(frozen=True)
+class SolveConfig:
+    """MILP settings of the budget and family problems."""
+
+    time_limit: float = 60.0
+    """Seconds per solve; at the limit the best answer, the bound and the gap are reported."""
+    mip_rel_gap: float = 1e-6
+    """Relative gap at which HiGHS stops and calls an answer optimal."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.time_limit) and self.time_limit > 0):
+            raise InputError(f"time limit must be positive seconds, got {self.time_limit!r}")
+
+
+class Program:
+    """x (J binary), n (the number chosen), then the items of each table; rows collected as blocks."""
+
+    def __init__(self, n_x: int):
+        self.n_x = n_x
+        self.n_vars = n_x + 1
+        self.integrality = [np.ones(n_x), np.zeros(1)]
+        self.upper = [np.ones(n_x), np.array([float(n_x)])]
+        self.rows: list[tuple[sp.csr_matrix, np.ndarray, np.ndarray]] = []
+        self.scores: list[tuple[np.ndarray, float]] = []  # per table: (coefficients over all vars, constant)
+        row = sp.csr_matrix(np.concatenate([np.ones(n_x), [-1.0]])[None, :])
+        self._row(row, 0.0, 0.0)  # n = sum x
+
+    def _vars(self, count: int, binary: bool = False) -> int:
+        start = self.n_vars
+        self.n_vars += count
+        self.integrality.append(np.full(count, 1.0 if binary else 0.0))
+        self.upper.append(np.ones(count))
+        return start
+
+    def _row(self, matrix, lo, hi) -> None:
+        m = sp.csr_matrix(matrix)
+        self.rows.append((m, np.broadcast_to(lo, m.shape[0]).astype(float), np.broadcast_to(hi, m.shape[0]).astype(float)))
+
+    def _pad(self, m: sp.spmatrix) -> sp.csr_matrix:
+        m = sp.csr_matrix(m)
+        return sp.csr_matrix((m.data, m.indices, m.indptr), shape=(m.shape[0], self.n_vars))
+
+    def add_table(self, table: Table) -> int:
+        """Rows and variables of one objective; returns its index in :attr:`scores`."""
+        A = table.matrix.tocsr()
+        G = A.shape[0]
+        if table.kind == "levels":
+            L = len(table.marginal)
+            if np.any(np.diff(table.marginal) > 1e-15) or np.any(table.marginal < 0):
+                raise InputError("this metric is not concave in the sensor count (binary with a threshold): use base2, base4 or linear")
+            start = self._vars(G * L)
+            Y = sp.kron(sp.eye(G), np.ones((1, L)), format="csr")
+            complement = np.asarray((A > 0).sum(axis=1)).ravel() > self.n_x / 2
+            dense = (A > 0).toarray() if G * self.n_x <= 4e7 else None
+            if dense is None:
+                raise InputError(f"{G} cell groups x {self.n_x} candidates: too large; use fewer candidates (--spacing)")
+            Ax = sp.csr_matrix(np.where(complement[:, None], ~dense, dense).astype(np.float64))
+            Ax = sp.diags(np.where(complement, 1.0, -1.0)) @ Ax  # seen: -sum x; missed: +sum x (and -n below)
+            n_col = sp.csr_matrix(np.where(complement, -1.0, 0.0)[:, None])
+            block = sp.hstack([Ax, n_col, sp.csr_matrix((G, start - self.n_x - 1)), Y])
+            self._row(self._pad(block), -np.inf, 0.0)
+            coef = (table.weights[:, None] * table.marginal[None, :]).ravel()
+        elif table.kind == "nested":
+            start = self._vars(G)
+            Y = sp.eye(G, format="lil")
+            prev = table.previous
+            has = np.flatnonzero(prev >= 0)
+            Y[has, prev[has]] = -1.0
+            block = sp.hstack([-A, sp.csr_matrix((G, start - self.n_x)), Y.tocsr()])
+            self._row(self._pad(block), -np.inf, 0.0)
+            coef = table.weights
+        else:
+            start = self._vars(G, binary=True)
+            block = sp.hstack([-A, sp.csr_matrix((G, start - self.n_x)), table.threshold * sp.eye(G)])
+            self._row(self._pad(block), -np.inf, 0.0)
+            coef = table.weights
+        full = np.zeros(self.n_vars)
+        full[start:start + len(coef)] = coef
+        self.scores.append((full, float(table.constant)))
+        return len(self.scores) - 1
+
+    def score_row(self, index: int) -> tuple[np.ndarray, float]:
+        coef, const = self.scores[index]
+        out = np.zeros(self.n_vars)
+        out[:len(coef)] = coef
+        return out, const
+
+    def add_x_row(self, coefficients: np.ndarray, lo: float, hi: float) -> None:
+        row = np.zeros(self.n_vars)
+        row[:self.n_x] = coefficients
+        self._row(sp.csr_matrix(row[None, :]), lo, hi)
+
+    def add_x_rows(self, matrix: sp.spmatrix, lo, hi) -> None:
+        self._row(self._pad(matrix), lo, hi)
+
+    def count_bounds(self, lo: float, hi: float) -> None:
+        row = np.zeros(self.n_vars)
+        row[self.n_x] = 1.0
+        self._row(sp.csr_matrix(row[None, :]), lo, hi)
+
+    def solve(self, c: np.ndarray, config: SolveConfig, extra_vars: int = 0):
+        A = sp.vstack([self._pad(m) for m, _, _ in self.rows], format="csr")
+        lo = np.concatenate([l for _, l, _ in self.rows])
+        hi = np.concatenate([h for _, _, h in self.rows])
+        integrality = np.concatenate(self.integrality)
+        upper = np.concatenate(self.upper)
+        c = np.concatenate([c, np.zeros(self.n_vars - len(c))])
+        return milp(c, constraints=[LinearConstraint(A, lo, hi)], integrality=integrality, bounds=Bounds(0.0, upper),
+                    options={"time_limit": config.time_limit, "mip_rel_gap": config.mip_rel_gap, "disp": False,
+                             "presolve": False})
+
+
+def separation_rows(n: int, n_types: int, cliques=()) -> sp.csr_matrix:
+    """(r, n_types n): one sensor per element, and one per clique of elements (``cliques``: lists of
+    element indices closer than the separation, e.g. :func:`lidarplace.optimize.milp.clique_cover`)."""
+    rows = [np.array([e]) for e in range(n)] if n_types > 1 else []
+    rows += [np.asarray(c, dtype=np.int64) for c in cliques]
+    r, c = [], []
+    for i, elements in enumerate(rows):
+        cols = np.concatenate([t * n + elements for t in range(n_types)])
+        r.append(np.full(len(cols), i))
+        c.append(cols)
+    if not rows:
+        return sp.csr_matrix((0, n * n_types))
+    return sp.csr_matrix((np.ones(sum(len(x) for x in c)), (np.concatenate(r), np.concatenate(c))), shape=(len(rows), n * n_types))
+
+
+def certificate(objective: str, score: float, res, sign: float, constant: float, candidates: int, seconds: float,
+                config: SolveConfig) -> dict:
+    """The certificate: the answer's score, HiGHS's bound on ``objective`` and whether the gap closes."""
+    bound = None
+    dual = getattr(res, "mip_dual_bound", None)
+    if dual is not None and np.isfinite(dual):
+        bound = sign * float(dual) / SCALE + constant
+    if bound is not None:  # a bound is never on the wrong side of a known answer (rounding)
+        bound = max(bound, score) if sign < 0 else min(bound, score)
+    gap = None if bound is None else abs(bound - score) / max(abs(bound), 1e-12)
+    proved = bool(res.status == 0 and gap is not None and gap <= config.mip_rel_gap * 1.01 + 1e-9)
+    return {"objective": objective, "score": float(score), "bound": bound, "gap": gap, "proved": proved,
+            "candidates": int(candidates), "seconds": float(seconds),
+            "status": "optimal" if res.status == 0 else ("time limit" if res.status == 1 else str(res.message))}
+
+
+def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | None = None, budget: float | None = None,
+                 min_score: float | None = None, max_sensors: int | None = None, config: SolveConfig | None = None) -> dict:
+    """Maximise the table score within ``budget`` (or, given ``min_score``, :func:`solve_min_cost`).
+
+    prices : (J,) per candidate. Returns chosen (J,) bool, cost, score, certificate.
+    """
+    config = config or SolveConfig()
+    if (budget is None) == (min_score is None):
+        raise InputError("give either a budget (maximise the score) or a minimum score (minimise the cost)")
+    if min_score is not None:
+        return solve_min_cost(table, prices, separation, min_score, max_sensors, config)
+    t0 = time.perf_counter()
+    J = table.n_candidates
+    prog = Program(J)
+    idx = prog.add_table(table)
+    if separation is not None and separation.shape[0]:
+        prog.add_x_rows(separation, -np.inf, 1.0)
+    if max_sensors is not None:
+        prog.count_bounds(0.0, float(max_sensors))
+    coef, const = prog.score_row(idx)
+    prog.add_x_row(prices, -np.inf, float(budget))
+    res = prog.solve(-SCALE * coef, config)
+    seconds = time.perf_counter() - t0
+    if res.x is None:
+        raise InputError(f"no rig within the budget {budget:g} ({res.message})")
+    chosen = np.asarray(res.x[:J]) > 0.5
+    score = table.score(chosen)
+    cert = certificate(table.name, score, res, -1.0, const, J, seconds, config)
+    return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
+
+
+def solve_min_cost(table: Table, prices: np.ndarray, separation, min_score: float, max_sensors: int | None = None,
+                   config: SolveConfig | None = None) -> dict:
+    """The cheapest rig whose table score reaches ``min_score``: a binary search over the affordable
+    totals, each step a budget MILP (far easier for HiGHS than a covering program with a score row).
+
+    Its certificate: ``bound`` is a proved lower bound on the cost (the next total above the largest
+    budget whose proved score bound stays below ``min_score``); proved when it equals the cost.
+    """
+    t0 = time.perf_counter()
+    n_max = max_sensors or min(table.n_candidates, 8)
+    levels = affordable_costs(sorted(set(float(p) for p in prices)), float(np.sort(prices)[::-1][:n_max].sum()), n_max)
+    solve = lambda b: solve_budget(table, prices, separation, b, max_sensors=max_sensors, config=config)  # noqa: E731
+    top = solve(levels[-1])
+    if top["score"] < min_score - 1e-12 and (top["certificate"]["bound"] or 0) < min_score:
+        raise InputError(f"no rig of at most {n_max} sensors reaches the score {min_score:g} (best {top['score']:.5f})")
+    lo, hi, best, failed_bound = -1, len(levels) - 1, top, 0.0
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        point = solve(levels[mid])
+        if point["score"] >= min_score - 1e-12:
+            hi, best = mid, point
+        else:
+            lo = mid
+            cert = point["certificate"]
+            if cert["proved"] or (cert["bound"] is not None and cert["bound"] < min_score):
+                failed_bound = max(failed_bound, levels[mid + 1] if mid + 1 < len(levels) else math.inf)
+    cost = best["cost"]
+    lower = failed_bound if lo >= 0 else levels[0]
+    proved = bool(lower >= cost - 1e-9 and (lo < 0 or failed_bound > 0))
+    cert = {"objective": f"cost of a rig with {table.name} >= {min_score:g}", "score": cost, "bound": min(lower, cost),
+            "gap": 0.0 if proved else (cost - lower) / max(cost, 1e-12), "proved": proved,
+            "candidates": int(table.n_candidates), "seconds": time.perf_counter() - t0, "status": "binary search over budgets"}
+    return {**best, "certificate": cert, "table_score": best["score"]}
+
+
+def pareto_front(table: Table, prices: np.ndarray, budgets, separation=None, max_sensors=None,
+                 config: SolveConfig | None = None, progress=None) -> list[dict]:
+    """Best score at each budget, keeping the budgets where the score rises: the Pareto front of cost
+    against score (each point with its own certificate)."""
+    front, best = [], -math.inf
+    for i, b in enumerate(sorted(set(float(x) for x in budgets))):
+        try:
+            point = solve_budget(table, prices, separation, budget=b, max_sensors=max_sensors, config=config)
+        except InputError:
+            continue
+        if progress is not None:
+            progress(i + 1, b, point["score"])
+        if point["score"] > best + 1e-12:
+            best = point["score"]
+            front.append({"budget": b, **point})
+    return front
+
+
+def affordable_costs(unit_prices: list[float], max_total: float, max_sensors: int) -> list[float]:
+    """Distinct totals of up to ``max_sensors`` sensors at ``unit_prices``, at most ``max_total``."""
+    totals = {0.0}
+    for _ in range(max_sensors):
+        totals |= {t + p for t in totals for p in unit_prices if t + p <= max_total + 1e-9}
+    return sorted(t for t in totals if t > 0)
+
+
+__all__ = ["Program", "SolveConfig", "affordable_costs", "certificate", "pareto_front", "separation_rows", "solve_budget",
+           "solve_min_cost"]

@@ -1,0 +1,154 @@
+"""Sensor choice under a budget: the MILP against brute force, the tables against direct evaluation, the CLI."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lidarplace.blindzone import BlindZoneSpec, blind_zone
+from lidarplace.cli import main
+from lidarplace.errors import InputError
+from lidarplace.evaluate import Evaluator
+from lidarplace.lidar import LidarModel, Mount, get_lidar
+from lidarplace.occupancy import counts_from_visibility, occupancy
+from lidarplace.optimize.budget import SolveConfig, affordable_costs, pareto_front, separation_rows, solve_budget
+from lidarplace.optimize.objectives import candidate_table, parse_objective
+from lidarplace.raycast import SensorPose
+from lidarplace.targets import TargetSpec, count_points, target_layout
+from lidarplace.vehicle import Vehicle
+
+CHEAP = LidarModel(name="cheap", channels=16, range=12.0, points_per_second=40_000, rotation_frequency=10.0,
+                   upper_fov=10.0, lower_fov=-25.0)
+GOOD = get_lidar("carla-default")
+PRICES = {"cheap": 1000.0, "carla-default": 3000.0}
+POSITIONS = [(x, y, 1.835) for x, y in [(1.5, 1), (1.5, -1), (-1.5, 1), (-1.5, -1), (0, 0), (0.5, 1), (-0.5, -1),
+                                       (1.5, 0), (-1.5, 0), (0, 1)]]
+
+
+@pytest.fixture(scope="module")
+def instance():
+    box = Vehicle.box()
+    models = [CHEAP, GOOD]
+    sensors = [SensorPose(m, Mount(*p)) for m in models for p in POSITIONS]  # j = t * 10 + e
+    prices = np.array([PRICES[s.model.name] for s in sensors])
+    evs = {m: Evaluator(box, m) for m in models}
+    return box, sensors, prices, evs
+
+
+def _brute_force(table, prices, budget=None, min_score=None):
+    """Every assignment of nothing / cheap / good to the 10 positions."""
+    best = None
+    for combo in itertools.product((0, 1, 2), repeat=len(POSITIONS)):
+        chosen = np.zeros(len(prices), dtype=bool)
+        for e, t in enumerate(combo):
+            if t:
+                chosen[(t - 1) * len(POSITIONS) + e] = True
+        cost = prices[chosen].sum()
+        if budget is not None and cost <= budget:
+            value = table.score(chosen)
+            best = value if best is None else max(best, value)
+        if min_score is not None and table.score(chosen) >= min_score - 1e-12:
+            best = cost if best is None else min(best, cost)
+    return best
+
+
+@pytest.mark.parametrize("objective", ["lo", "blind:6", "targets:pedestrian:2-8"])
+def test_milp_equals_brute_force(instance, objective):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective(objective), lambda m: evs[m], sensors, k=4)
+    sep = separation_rows(len(POSITIONS), 2)
+    for budget in (3000.0, 5000.0):
+        got = solve_budget(table, prices, sep, budget=budget)
+        assert got["score"] == pytest.approx(_brute_force(table, prices, budget=budget), abs=1e-9)
+        assert got["cost"] <= budget and got["certificate"]["proved"]
+        assert got["certificate"]["bound"] >= got["score"] - 1e-9
+        assert set(got["certificate"]) >= {"objective", "score", "bound", "gap", "proved", "candidates", "seconds"}
+
+
+def test_min_cost_equals_brute_force(instance):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    target = 0.8 * _brute_force(table, prices, budget=4000.0)
+    got = solve_budget(table, prices, separation_rows(len(POSITIONS), 2), min_score=target)
+    assert got["cost"] == pytest.approx(_brute_force(table, prices, min_score=target))
+    assert got["score"] >= target - 1e-9 and got["certificate"]["proved"]
+
+
+def test_lo_table_is_the_metric_of_the_set(instance):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    chosen = [0, 13, 17]  # two models mixed
+    vis = np.concatenate([evs[sensors[j].model].visibility([sensors[j].mount], occlude_bodies=False) for j in chosen])
+    expected = occupancy(counts_from_visibility(vis), 4)
+    assert table.score(np.array(chosen)) == pytest.approx(expected, abs=1e-12)
+
+
+def test_blind_table_is_the_rounded_seen_disc(instance):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective("blind:6"), lambda m: evs[m], sensors, k=4)
+    chosen = [0, 13]
+    bz = blind_zone(evs[GOOD].caster, [sensors[j] for j in chosen], BlindZoneSpec(occlude_bodies=False))
+    reach = np.minimum(np.ceil(bz.nearest_m / 0.05 - 1e-9) * 0.05, 6.0)
+    expected = 1 - np.sum(reach**2) * (math.pi / 360) / (math.pi * 36)
+    assert table.score(np.array(chosen)) == pytest.approx(expected, abs=1e-12)
+
+
+def test_targets_table_is_the_band_fraction(instance):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective("targets:pedestrian:2-8"), lambda m: evs[m], sensors, k=4)
+    chosen = [3, 14]
+    spec = TargetSpec(classes=("pedestrian",))
+    c, yaw, size = target_layout(spec, "pedestrian", box.bounds, 12.0)
+    d = spec.distances(12.0)
+    band = (d >= 2) & (d <= 8)
+    pts = count_points(evs[GOOD].caster, [sensors[j] for j in chosen], c[band].reshape(-1, 2), np.tile(yaw, band.sum()),
+                       size, box.bounds, occlude_bodies=False)
+    assert table.score(np.array(chosen)) == pytest.approx((pts >= 5).mean(), abs=1e-12)
+
+
+def test_pareto_front_rises(instance):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    budgets = affordable_costs([1000.0, 3000.0], 6000.0, 4)
+    assert budgets == [1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0]
+    front = pareto_front(table, prices, budgets, separation_rows(len(POSITIONS), 2))
+    scores = [p["score"] for p in front]
+    assert scores == sorted(scores) and len(set(scores)) == len(scores)
+    for p in front:
+        assert p["score"] == pytest.approx(_brute_force(table, prices, budget=p["budget"]), abs=1e-9)
+
+
+def test_bad_objective():
+    for text in ("volume", "blind:x", "targets", "targets:pedestrian:5"):
+        with pytest.raises(InputError):
+            parse_objective(text)
+    with pytest.raises(InputError):
+        SolveConfig(time_limit=0)
+
+
+def test_cli_budget(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["budget", "--vehicle", "box", "--models", "carla-default=3000,vlp16=4000", "--budget", "7000",
+                 "--spacing", "0.75", "--pareto", "--seed", "1", "--out", str(out), "--json", "--no-progress"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    result = json.loads((out / "result.json").read_text())
+    config = json.loads((out / "config.json").read_text())
+    assert config["seed"] == 1 and result["kind"] == "budget"
+    assert data["cost"] <= 7000 and data["certificate"]["proved"]
+    assert result["pareto"] and result["pareto"][-1]["score"] == pytest.approx(data["score"])
+    assert data["score_full"] <= data["score"] + 1e-12  # bodies only hide cells
+
+
+@pytest.mark.parametrize("args", [["--models", "vlp16"], ["--models", "vlp16=abc"], ["--models", "nosuch=5"],
+                                  ["--models", "vlp16=4000"], ["--models", "vlp16=4000", "--budget", "1", "--min-score", "0.5"]])
+def test_cli_budget_bad_input(args, capsys):
+    extra = [] if "--budget" in args or args == ["--models", "vlp16=4000"] and False else []
+    code = main(["budget", "--vehicle", "box", *args, *extra, "--spacing", "1.0"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "\n" not in err
