@@ -133,7 +133,7 @@ def test_bad_objective():
 def test_cli_budget(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["budget", "--vehicle", "box", "--models", "carla-default=3000,vlp16=4000", "--budget", "7000",
-                 "--spacing", "0.75", "--pareto", "--seed", "1", "--out", str(out), "--json", "--no-progress"])
+                 "--spacing", "1.0", "--time-limit", "300", "--pareto", "--seed", "1", "--out", str(out), "--json", "--no-progress"])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     result = json.loads((out / "result.json").read_text())
@@ -147,8 +147,7 @@ def test_cli_budget(tmp_path, capsys):
 @pytest.mark.parametrize("args", [["--models", "vlp16"], ["--models", "vlp16=abc"], ["--models", "nosuch=5"],
                                   ["--models", "vlp16=4000"], ["--models", "vlp16=4000", "--budget", "1", "--min-score", "0.5"]])
 def test_cli_budget_bad_input(args, capsys):
-    extra = [] if "--budget" in args or args == ["--models", "vlp16=4000"] and False else []
-    code = main(["budget", "--vehicle", "box", *args, *extra, "--spacing", "1.0"])
+    code = main(["budget", "--vehicle", "box", *args, "--spacing", "1.0"])
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "\n" not in err

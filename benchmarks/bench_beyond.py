@@ -1,0 +1,76 @@
+"""Beyond the cylinder: the ground blind zone and points on target on the real MKZ body (142k
+triangles; the 100k-triangle ellipsoid where the shared meshes are absent), beside a full %LO
+evaluation of the same placement; and the budget MILP on 2 models x ~1,500 roof candidates."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from lidarplace.evaluate import Evaluator
+from lidarplace.lidar import get_lidar
+from lidarplace.targets import TargetSpec
+
+from .common import ellipsoid_car, ellipsoid_roof_mounts
+from .run import median_time
+
+
+def _case():
+    from .bench_core import _real_mesh_case
+
+    real = _real_mesh_case()
+    if real is not None:
+        label, vehicle, placer = real
+        return label, vehicle, placer(4)
+    vehicle = ellipsoid_car()
+    return "100k-triangle ellipsoid car", vehicle, ellipsoid_roof_mounts(4)
+
+
+def _metrics(report) -> None:
+    label, vehicle, mounts = _case()
+    for preset in ("thesis", "vlp16", "os1-128"):
+        ev = Evaluator(vehicle, get_lidar(preset))
+        ev.check_mounts(mounts)
+        full = median_time(lambda: ev.evaluate(mounts, check=False), repeat=7, warmup=2)
+        blind = median_time(lambda: ev.blind_zone(mounts), repeat=7, warmup=2)
+        spec = TargetSpec(classes=("pedestrian",))
+        targets = median_time(lambda: ev.targets(mounts, spec), repeat=5, warmup=1)
+        tri = len(vehicle.faces)
+        report(f"{label} ({tri} tri), 4 x {preset}: blind zone", blind * 1e3, "ms", 10.0 if preset == "thesis" else None)
+        report(f"{label}, 4 x {preset}: points on pedestrians (24 x 72)", targets * 1e3, "ms", 100.0)
+        report(f"{label}, 4 x {preset}: full %LO evaluation, same placement", full * 1e3, "ms")
+        report(f"{label}, 4 x {preset}: blind zone / full evaluation", blind / full, "x")
+        bz = ev.blind_zone(mounts)
+        report(f"{label}, 4 x {preset}: rays cast for the blind zone", bz.rays_cast, "rays")
+
+
+def _budget(report) -> None:
+    from lidarplace.optimize.beyond_run import candidates
+    from lidarplace.optimize.budget import SolveConfig, separation_rows, solve_budget
+    from lidarplace.optimize.milp import clique_cover
+    from lidarplace.optimize.objectives import candidate_table, parse_objective
+
+    vehicle = ellipsoid_car()
+    models = [get_lidar("vlp16"), get_lidar("carla-default")]
+    for spacing in (0.3, 0.1, 0.075, 0.06):  # the first spacing with at least 1,500 roof elements
+        space, sensors = candidates(vehicle, models, "roof", spacing)
+        if space.n >= 1500:
+            break
+    prices = np.array([4000.0 if s.model.name == "vlp16" else 1500.0 for s in sensors])
+    evs = {m: Evaluator(vehicle, m) for m in models}
+    t0 = time.perf_counter()
+    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    report(f"budget: {space.n} positions x 2 models, casting the candidates", time.perf_counter() - t0, "s")
+    sep = separation_rows(space.n, 2, clique_cover(space))
+    t1 = time.perf_counter()
+    answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=120.0))
+    seconds = time.perf_counter() - t1
+    cert = answer["certificate"]
+    report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {cert['gap']})",
+           seconds, "s", 60.0)
+
+
+def run(report) -> None:
+    _metrics(report)
+    _budget(report)
