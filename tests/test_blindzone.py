@@ -116,3 +116,31 @@ def test_area_outside_vehicle_leaves_footprint_out():
 def test_bad_spec(kwargs):
     with pytest.raises(InputError):
         BlindZoneSpec(**kwargs)
+
+
+def test_cli_metric_blind_zone_json_and_report(tmp_path, capsys):
+    import json
+
+    from lidarplace.cli import main
+    from lidarplace.report.html import render_report
+    from lidarplace.runio import read_result
+
+    out = tmp_path / "run"
+    args = ["evaluate", "--vehicle", "box", "--at", "0,0,1.835", "--metric", "blind-zone", "--json", "--out", str(out)]
+    assert main(args) == 0
+    data = json.loads(capsys.readouterr().out)
+    bz = data["blind_zone"]
+    assert len(bz["azimuth_deg"]) == len(bz["nearest_m"]) == 360 and set(bz["area_m2"]) == {"5", "10", "15"}
+    assert bz["nearest_m"] == [None] * 360  # the roof hides the ground (acceptance)
+    assert bz["area_m2"]["5"] == pytest.approx(math.pi * 25)
+    result = read_result(out)
+    html = render_report(result, None, out)
+    assert "Ground blind zone" in html and "No ground is seen within range" in html
+
+
+def test_cli_metric_bad_input(capsys):
+    from lidarplace.cli import main
+
+    assert main(["evaluate", "--at", "0,0,1.835", "--metric", "blind-zone", "--blind-bin", "0.7"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "\n" not in err

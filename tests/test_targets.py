@@ -129,3 +129,25 @@ def test_points_on_targets_shapes():
 def test_bad_spec(kwargs):
     with pytest.raises(InputError):
         TargetSpec(**kwargs)
+
+
+def test_cli_metric_targets(capsys):
+    import json
+
+    from lidarplace.cli import main
+
+    args = ["evaluate", "--vehicle", "box", "--lidar", "carla-default", "--at", "1.5,1,1.835", "--metric", "targets",
+            "--target", "pedestrian", "--min-points", "3", "--json"]
+    assert main(args) == 0
+    tg = json.loads(capsys.readouterr().out)["targets"]
+    assert tg["classes"] == ["pedestrian"] and tg["min_points"] == 3
+    ped = tg["per_class"]["pedestrian"]
+    assert len(ped["points"]) == len(tg["distances_m"]) and len(ped["points"][0]) == 72
+    assert all(0 <= f <= 1 for f in ped["detectable_fraction"])
+
+
+def test_cli_metric_targets_bad_class(capsys):
+    from lidarplace.cli import main
+
+    assert main(["evaluate", "--at", "0,0,1.835", "--metric", "targets", "--target", "tram"]) == 2
+    assert capsys.readouterr().err.strip().startswith("error:")
