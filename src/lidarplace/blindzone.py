@@ -96,20 +96,28 @@ class BlindZone:
         }
 
 
-def hull_radius(vertices: np.ndarray | None, azimuth_deg: np.ndarray) -> np.ndarray:
-    """(B,) metres: where a ray from the origin along each azimuth leaves the plan-view convex hull.
-
-    vertices : (n, 3) float64 vehicle frame, or None (no vehicle: 0). The hull must contain the origin
-    (vehicles are centred on their bounding box); where it does not, the distance is 0.
-    """
+def plan_hull(vertices: np.ndarray | None) -> np.ndarray | None:
+    """(m, 2) float64: the plan-view convex hull of a mesh's vertices, counter-clockwise (None: none)."""
     if vertices is None or len(vertices) < 3:
-        return np.zeros(len(azimuth_deg))
+        return None
     from scipy.spatial import ConvexHull, QhullError
 
     xy = np.asarray(vertices, dtype=np.float64)[:, :2]
     try:
-        poly = xy[ConvexHull(xy).vertices]
+        return xy[ConvexHull(xy).vertices]
     except QhullError:
+        return None
+
+
+def hull_radius(vertices: np.ndarray | None, azimuth_deg: np.ndarray, hull: np.ndarray | None = None) -> np.ndarray:
+    """(B,) metres: where a ray from the origin along each azimuth leaves the plan-view convex hull.
+
+    vertices : (n, 3) float64 vehicle frame, or None (no vehicle: 0); hull : its :func:`plan_hull`
+    when known. The hull must contain the origin (vehicles are centred on their bounding box); where
+    it does not, the distance is 0.
+    """
+    poly = hull if hull is not None else plan_hull(vertices)
+    if poly is None:
         return np.zeros(len(azimuth_deg))
     a, b = poly, np.roll(poly, -1, axis=0)
     u = np.stack([np.cos(np.deg2rad(azimuth_deg)), np.sin(np.deg2rad(azimuth_deg))], axis=1)
@@ -156,10 +164,11 @@ def ground_rays(sensor: SensorPose) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 
 def blind_zone(caster: RayCaster | None, sensors: Sequence[SensorPose], spec: BlindZoneSpec | None = None,
-               vertices: np.ndarray | None = None) -> BlindZone:
+               vertices: np.ndarray | None = None, hull: np.ndarray | None = None) -> BlindZone:
     """The ground blind zone of ``sensors`` on the vehicle of ``caster`` (None: no vehicle at all).
 
-    vertices : (n, 3) the vehicle's vertices, for its outline (``hull_m``); None: no outline.
+    vertices : (n, 3) the vehicle's vertices, for its outline (``hull_m``), or hull : their
+    :func:`plan_hull` (computed once by the caller); neither: no outline.
     """
     spec = spec or BlindZoneSpec()
     n_bins = spec.n_bins
@@ -184,7 +193,7 @@ def blind_zone(caster: RayCaster | None, sensors: Sequence[SensorPose], spec: Bl
     az = (np.arange(n_bins) + 0.5) * 360.0 / n_bins
     ranges = {max(float(x.model.range) for x in sensors)} if sensors else set()
     radii = tuple(sorted(set(spec.radii) | ranges))
-    return BlindZone(az, nearest, hull_radius(vertices, az), radii, cast)
+    return BlindZone(az, nearest, hull_radius(vertices, az, hull), radii, cast)
 
 
 def _nearest_in_rounds(caster, o, d, t, rho, bins, groups, n_bins, n_groups) -> tuple[np.ndarray, int]:
@@ -249,4 +258,5 @@ def area_from_nearest(nearest: np.ndarray, radius: float) -> np.ndarray:
     return np.sum(reach**2, axis=-1) * (math.pi / reach.shape[-1])
 
 
-__all__ = ["BlindZone", "BlindZoneSpec", "area_from_nearest", "blind_zone", "ground_rays", "hull_radius", "single_nearest"]
+__all__ = ["BlindZone", "BlindZoneSpec", "area_from_nearest", "blind_zone", "ground_rays", "hull_radius", "plan_hull",
+           "single_nearest"]

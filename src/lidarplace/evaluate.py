@@ -197,9 +197,11 @@ class Evaluator:
 
     def blind_zone(self, mounts: Sequence[Mount], spec=None):
         """The ground blind zone of a placement (:mod:`lidarplace.blindzone`)."""
-        from .blindzone import blind_zone
+        from .blindzone import blind_zone, plan_hull
 
-        return blind_zone(self.caster, self.sensors(tuple(mounts)), spec, self.vehicle.vertices)
+        if "_hull" not in self.__dict__:
+            self._hull = plan_hull(self.vehicle.vertices)  # the outline, once per vehicle
+        return blind_zone(self.caster, self.sensors(tuple(mounts)), spec, hull=self._hull)
 
     def targets(self, mounts: Sequence[Mount], spec=None):
         """Points on the standard targets around the vehicle (:mod:`lidarplace.targets`)."""

@@ -246,20 +246,19 @@ def _expand(start, count):
     return owner, start[owner] + offset
 
 
-def _column_counts(sensor: SensorPose, centres, yaws, size, escaped_cum) -> np.ndarray:
-    """Analytic returns of an upright sensor on each box (all of it within range): (m,) int64.
+def _column_intervals(sensor: SensorPose, centres, yaws, size):
+    """The rays of an upright sensor that meet each box, as channel intervals per azimuth column.
 
     Per azimuth column of the window, the ray's plan line crosses the footprint over horizontal
     distances [r_in, r_out]; its height is linear in r, so the channels that meet the box are those
     with tan(e) in [min(-z/r_in, -z/r_out), max((H - z)/r_in, (H - z)/r_out)] (z the sensor's height):
-    one searchsorted per column, and a prefix sum over the channels of the rays that escape the vehicle.
+    one searchsorted per column. Returns target, column q, first channel, end channel: (p,) int64 each.
     """
     model, mount = sensor.model, sensor.mount
     _, _, q0, nq = _windows(sensor, centres, yaws, size)
     target, q = _expand(q0, nq)
-    n_az = model.n_azimuth
     if model.horizontal_fov >= 360.0:
-        q = np.mod(q, n_az)
+        q = np.mod(q, model.n_azimuth)
     alpha = np.deg2rad(model.azimuth_angles())[q] + math.radians(mount.yaw)
     c, s = np.cos(yaws[target]), np.sin(yaws[target])
     ox, oy = mount.x - centres[target, 0], mount.y - centres[target, 1]
@@ -281,17 +280,26 @@ def _column_counts(sensor: SensorPose, centres, yaws, size, escaped_cum) -> np.n
     tan_el = np.tan(np.deg2rad(model.elevation_angles()))
     c_lo = np.searchsorted(tan_el, tau_lo, side="left")
     c_hi = np.searchsorted(tan_el, tau_hi, side="right")
-    n = np.where(crosses & (c_hi > c_lo), escaped_cum[c_hi, q] - escaped_cum[c_lo, q], 0)
-    return np.bincount(target, weights=n, minlength=len(centres)).astype(np.int64)
+    keep = crosses & (c_hi > c_lo)
+    return target[keep], q[keep], c_lo[keep], c_hi[keep]
 
 
-def _escaped(caster, sensor: SensorPose, bounds, shadowed, channels=None) -> np.ndarray | None:
+def _interval_mask(model, q, c_lo, c_hi) -> np.ndarray:
+    """(channels, n_az) bool: the rays inside any of the (column, channel interval) pairs."""
+    diff = np.zeros((model.channels + 1, model.n_azimuth), dtype=np.int64)
+    np.add.at(diff, (c_lo, q), 1)
+    np.add.at(diff, (c_hi, q), -1)
+    return np.cumsum(diff[:-1], axis=0) > 0
+
+
+def _escaped(caster, sensor: SensorPose, bounds, shadowed, needed: np.ndarray | None = None) -> np.ndarray | None:
     """(n_rays,) bool: rays the vehicle and the other bodies do not block, or None where that is not
     the same for every target (the sensor stands outside the bounding rectangle in plan view).
 
     A target stands outside the vehicle's plan-view bounding rectangle and a ray from a sensor inside
     it leaves the rectangle once: any vehicle hit comes before any target, so one cast (occluded up
-    to the range) serves every target. channels : (c0, c1), the only channels that matter (None: all).
+    to the range) serves every target. needed : (n_rays,) bool, the only rays that meet some target
+    (None: all); the others are left True and never read.
     """
     model, mount = sensor.model, sensor.mount
     free = np.ones(model.n_rays, dtype=bool)
@@ -304,17 +312,50 @@ def _escaped(caster, sensor: SensorPose, bounds, shadowed, channels=None) -> np.
     lo, hi = np.asarray(bounds, dtype=np.float64)
     if not (lo[0] <= mount.x <= hi[0] and lo[1] <= mount.y <= hi[1]):
         return None
-    d = model.directions()
-    if not (mount.is_upright and mount.yaw == 0):
-        d = d @ mount.rotation().T
-    idx = np.flatnonzero(free)
-    if channels is not None:  # only the channels that can reach some target (Embree culls the rest itself)
-        c0, c1 = channels
-        idx = idx[(idx >= c0 * model.n_azimuth) & (idx < c1 * model.n_azimuth)]
+    idx = np.flatnonzero(free if needed is None else free & needed)
     if len(idx):
+        d = model.directions()[idx]
+        if not (mount.is_upright and mount.yaw == 0):
+            d = d @ mount.rotation().T
         o = np.broadcast_to(mount.position, (len(idx), 3))
-        free[idx] = ~caster.occluded(o, d[idx], np.full(len(idx), model.range))
+        free[idx] = ~caster.occluded(o, d, np.full(len(idx), model.range))
     return free
+
+
+def _inside_rect(mount, bounds) -> bool:
+    lo, hi = np.asarray(bounds, dtype=np.float64)
+    return bool(lo[0] <= mount.x <= hi[0] and lo[1] <= mount.y <= hi[1])
+
+
+def _upright_counts(caster, sensor, centres, yaws, size, bounds, shadowed) -> np.ndarray:
+    """(m,) returns from one upright sensor standing inside the bounding rectangle (or with no vehicle):
+    column intervals for the boxes within range, slab tests for those straddling it, and one vehicle
+    cast of the rays that meet some box."""
+    model = sensor.model
+    near, far = _distance_range(sensor.mount.position, centres, yaws, size)
+    whole = np.flatnonzero(far <= model.range)
+    slab = np.flatnonzero((far > model.range) & (near <= model.range))  # straddles the range: ray by ray
+    target, q, c_lo, c_hi = _column_intervals(sensor, centres[whole], yaws[whole], size)
+    needed = _interval_mask(model, q, c_lo, c_hi).ravel()
+    s_target, s_ray = _candidates(sensor, centres[slab], yaws[slab], size)
+    hit = np.zeros(0, dtype=bool)
+    if len(s_ray):
+        d = model.directions()[s_ray]
+        if sensor.mount.yaw:
+            d = d @ sensor.mount.rotation().T
+        hit, t = slab_hits(np.broadcast_to(sensor.mount.position, d.shape), d, centres[slab][s_target],
+                           yaws[slab][s_target], size)
+        hit &= t <= model.range
+        needed[s_ray[hit]] = True
+    escaped = _escaped(caster, sensor, bounds, shadowed, needed)
+    out = np.zeros(len(centres), dtype=np.int64)
+    cum = np.zeros((model.channels + 1, model.n_azimuth), dtype=np.int64)
+    np.cumsum(escaped.reshape(model.channels, -1), axis=0, out=cum[1:])
+    out[whole] = np.bincount(target, weights=cum[c_hi, q] - cum[c_lo, q], minlength=len(whole)).astype(np.int64)
+    if len(s_ray):
+        ok = hit & escaped[s_ray]
+        out[slab] = np.bincount(s_target[ok], minlength=len(slab))
+    return out
 
 
 def count_points(caster: RayCaster | None, sensors: Sequence[SensorPose], centres: np.ndarray, yaws: np.ndarray,
@@ -332,23 +373,12 @@ def count_points(caster: RayCaster | None, sensors: Sequence[SensorPose], centre
     shadows = _shadows(sensors) if occlude_bodies and len(sensors) > 1 else {}
     out = np.zeros((len(sensors), len(centres)), dtype=np.int64)
     for s, sensor in enumerate(sensors):
-        model, mount = sensor.model, sensor.mount
-        channels = None
-        if mount.is_upright:
-            c0, nc, _, _ = _windows(sensor, centres, yaws, size)
-            channels = (int(c0.min()), int((c0 + nc).max())) if len(c0) else (0, 0)
-        escaped = _escaped(caster, sensor, bounds, shadows.get(s), channels)
-        slab = np.ones(len(centres), dtype=bool)
-        if mount.is_upright and escaped is not None:
-            near, far = _distance_range(mount.position, centres, yaws, size)
-            slab = (far > model.range) & (near <= model.range)  # straddles the range: ray by ray
-            whole = far <= model.range
-            if whole.any():
-                cum = np.zeros((model.channels + 1, model.n_azimuth), dtype=np.int64)
-                np.cumsum(escaped.reshape(model.channels, -1), axis=0, out=cum[1:])
-                out[s, whole] = _column_counts(sensor, centres[whole], yaws[whole], size, cum)
-        if slab.any():
-            out[s, slab] = _slab_counts(caster, sensor, centres[slab], yaws[slab], size, bounds, escaped, shadows.get(s))
+        analytic = sensor.mount.is_upright and (caster is None or (bounds is not None and _inside_rect(sensor.mount, bounds)))
+        if analytic:
+            out[s] = _upright_counts(caster, sensor, centres, yaws, size, bounds, shadows.get(s))
+        else:
+            escaped = _escaped(caster, sensor, bounds, shadows.get(s))
+            out[s] = _slab_counts(caster, sensor, centres, yaws, size, bounds, escaped, shadows.get(s))
     return out if per_sensor else out.sum(axis=0)
 
 
