@@ -195,14 +195,50 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         prog.count_bounds(0.0, float(max_sensors))
     coef, const = prog.score_row(idx)
     prog.add_x_row(prices, -np.inf, float(budget))
+    start = greedy_budget(table, prices, separation, float(budget), max_sensors)
     res = prog.solve(-SCALE * coef, config)
     seconds = time.perf_counter() - t0
-    if res.x is None:
-        raise InputError(f"no rig within the budget {budget:g} ({res.message})")
-    chosen = np.asarray(res.x[:J]) > 0.5
+    chosen, source = start, "greedy"
+    if res.x is not None:
+        milp_chosen = np.asarray(res.x[:J]) > 0.5
+        if prices[milp_chosen].sum() <= budget + 1e-9 and table.score(milp_chosen) >= table.score(start) - 1e-12:
+            chosen, source = milp_chosen, "milp"
     score = table.score(chosen)
     cert = certificate(table.name, score, res, -1.0, const, J, seconds, config)
+    cert["answer"] = source  # the MILP's, or the cost-benefit greedy's where the MILP's was worse at the time limit
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
+
+
+def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, max_sensors: int | None = None) -> np.ndarray:
+    """Cost-benefit greedy (Khuller et al.'s budgeted coverage): add the candidate with the best gain
+    per price that fits, until none gains; the better of that and the best single candidate. (J,) bool."""
+    J = table.n_candidates
+    sep = sp.csr_matrix(separation) if separation is not None and separation.shape[0] else sp.csr_matrix((0, J))
+    chosen = np.zeros(J, dtype=bool)
+    current = table.score(chosen)
+    limit = max_sensors if max_sensors is not None else J
+    while chosen.sum() < limit:
+        used = np.asarray(sep[:, chosen].sum(axis=1)).ravel() > 0  # rows already holding a sensor
+        blocked = np.asarray(sep[used].sum(axis=0)).ravel() > 0 if used.any() else np.zeros(J, dtype=bool)
+        ok = ~chosen & ~blocked & (prices <= budget - prices[chosen].sum() + 1e-9)
+        cand = np.flatnonzero(ok)
+        if len(cand) == 0:
+            break
+        rows = np.repeat(chosen[None, :], len(cand), axis=0)
+        rows[np.arange(len(cand)), cand] = True
+        gain = table.score_many(rows) - current
+        best = int(np.argmax(gain / prices[cand]))
+        if gain[best] <= 1e-15:
+            break
+        chosen[cand[best]] = True
+        current += gain[best]
+    affordable = np.flatnonzero(prices <= budget + 1e-9)
+    if len(affordable):
+        singles = np.eye(J, dtype=bool)[affordable]
+        values = table.score_many(singles)
+        if values.max() > current:
+            chosen = singles[int(np.argmax(values))]
+    return chosen
 
 
 def solve_min_cost(table: Table, prices: np.ndarray, separation, min_score: float, max_sensors: int | None = None,
@@ -266,5 +302,6 @@ def affordable_costs(unit_prices: list[float], max_total: float, max_sensors: in
     return sorted(t for t in totals if t > 0)
 
 
-__all__ = ["Program", "SolveConfig", "affordable_costs", "certificate", "pareto_front", "separation_rows", "solve_budget",
+__all__ = ["Program", "SolveConfig", "affordable_costs", "certificate", "greedy_budget", "pareto_front", "separation_rows",
+           "solve_budget",
            "solve_min_cost"]
