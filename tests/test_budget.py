@@ -151,3 +151,28 @@ def test_cli_budget_bad_input(args, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "\n" not in err
+
+
+def test_lo_with_a_blind_area_limit_equals_brute_force(instance):
+    box, sensors, prices, evs = instance
+    lo = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    blind = candidate_table(parse_objective("blind:6"), lambda m: evs[m], sensors, k=4)
+    free = solve_budget(lo, prices, separation_rows(len(POSITIONS), 2), budget=5000.0)
+    least = 0.5 * (blind.score(free["chosen"]) + _brute_force(blind, prices, budget=5000.0))  # binds
+    got = solve_budget(lo, prices, separation_rows(len(POSITIONS), 2), budget=5000.0, constraints=((blind, least),),
+                       config=SolveConfig(time_limit=20.0))
+    best = None
+    for combo in itertools.product((0, 1, 2), repeat=len(POSITIONS)):
+        chosen = np.zeros(len(prices), dtype=bool)
+        for e, t in enumerate(combo):
+            if t:
+                chosen[(t - 1) * len(POSITIONS) + e] = True
+        if prices[chosen].sum() <= 5000.0 and blind.score(chosen) >= least - 1e-12:
+            best = lo.score(chosen) if best is None else max(best, lo.score(chosen))
+    # HiGHS finds a score row hard (it may stop at the time limit): the answer is feasible, the bound valid
+    cert = got["certificate"]
+    assert blind.score(got["chosen"]) >= least - 1e-9 and got["score"] <= best + 1e-12
+    assert cert["bound"] is None or cert["bound"] >= best - 1e-9
+    assert cert["constraints"][0]["value"] >= least - 1e-9
+    if cert["proved"]:
+        assert got["score"] == pytest.approx(best, abs=1e-9)

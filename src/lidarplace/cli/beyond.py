@@ -65,6 +65,7 @@ def budget(
     regions: RegionsOpt = "roof",
     spacing: SpacingOpt = 0.25,
     min_points: MinPointsOpt = 5,
+    max_blind: Annotated[Optional[str], typer.Option("--max-blind", help="Side constraint R:A: blind ground within R m at most A m^2 (footprint included).")] = None,
     pareto: Annotated[bool, typer.Option("--pareto/--no-pareto", help="Also the Pareto front of cost against score over the budgets up to --budget.")] = False,
     time_limit: TimeOpt = 60.0,
     seed: SeedOpt = 0,
@@ -83,11 +84,20 @@ def budget(
         raise InputError("give either --budget (maximise the score) or --min-score (minimise the cost)")
     if pareto and budget_ is None:
         raise InputError("--pareto sweeps the budgets up to --budget: give --budget")
-    config = {"command": "budget", "vehicle": vehicle, "models": {m.name: p for m, p in priced}, "budget": budget_,
+    blind_limit = None
+    if max_blind is not None:
+        r, _, a = max_blind.partition(":")
+        try:
+            blind_limit = (float(r), float(a))
+        except ValueError:
+            raise InputError(f"--max-blind {max_blind!r}: expected R:A, metres and square metres") from None
+        if not (blind_limit[0] > 0 and blind_limit[1] >= 0):
+            raise InputError(f"--max-blind {max_blind!r}: R must be positive and A at least 0")
+    config = {"command": "budget", "max_blind": max_blind, "vehicle": vehicle, "models": {m.name: p for m, p in priced}, "budget": budget_,
               "min_score": min_score, "objective": objective, "k": k, "max_sensors": max_sensors, "regions": regions,
               "spacing": spacing, "min_points": min_points, "pareto": pareto, "time_limit": time_limit, "seed": seed}
     result = run_budget(vehicle, priced, budget_, min_score, objective, k, max_sensors, regions, spacing, min_points,
-                        pareto, time_limit, progress=_progress(not no_progress, "candidates cast"))
+                        pareto, time_limit, progress=_progress(not no_progress, "candidates cast"), max_blind=blind_limit)
     if out is not None:
         write_run(out, config, result)
     if json_out:

@@ -73,7 +73,7 @@ def _rig_label(sensors: list[SensorPose]) -> str:
 
 
 def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensors, regions, spacing, min_points,
-               pareto, time_limit, progress=None) -> dict:
+               pareto, time_limit, progress=None, max_blind: tuple[float, float] | None = None) -> dict:
     """Solve the budget problem (see :mod:`lidarplace.optimize.budget`); returns result.json's content."""
     from .milp import clique_cover
 
@@ -86,7 +86,12 @@ def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensor
     table = candidate_table(objective, _evaluators(veh), sensors, k, min_points, progress=progress)
     sep = separation_rows(space.n, space.n_types, clique_cover(space))
     config = SolveConfig(time_limit)
-    answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config)
+    side = ()
+    if max_blind is not None:  # blind area within R at most A m^2: the seen disc at least 1 - A / (pi R^2)
+        radius, area = max_blind
+        blind = candidate_table({"kind": "blind", "radius": radius}, _evaluators(veh), sensors, k, min_points)
+        side = ((blind, 1.0 - area / (math.pi * radius * radius)),)
+    answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config, side)
     rig = [sensors[j] for j in np.flatnonzero(answer["chosen"])]
     result = {
         "kind": "budget", "vehicle": vehicle_record(veh), "objective": objective, "objective_name": table.name,
@@ -99,7 +104,7 @@ def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensor
     }
     if pareto:
         budgets = affordable_costs(list(price.values()), budget, max_sensors or 8)
-        front = pareto_front(table, prices, budgets, sep, max_sensors, config)
+        front = pareto_front(table, prices, budgets, sep, max_sensors, config, constraints=side)
         result["pareto"] = [{"budget": p["budget"], "cost": p["cost"], "score": p["score"],
                              "proved": p["certificate"]["proved"], "bound": p["certificate"]["bound"],
                              "label": _rig_label([sensors[j] for j in np.flatnonzero(p["chosen"])])} for p in front]

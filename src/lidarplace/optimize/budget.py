@@ -10,6 +10,11 @@ disc, or a detectable fraction); its items get variables y as the objectives mod
     maximise score(x)  subject to  sum_j price_j x_j <= budget        (mode "budget"), or
     minimise sum_j price_j x_j  subject to  score(x) >= min_score     (mode "min-cost").
 
+Side constraints on other tables (``score_t(x) >= s_t``, e.g. a blind area within R of at most A
+m^2 as a seen-disc fraction of at least 1 - A / (pi R^2)) add one row each.
+
+The min-cost mode is a binary search over the affordable totals, each step a budget MILP.
+
 The certificate is of the MILP's own objective (the table's cached score: vehicle occlusion only),
 with HiGHS's dual bound; the answer is then re-scored with the other sensors' bodies (``score_full``).
 """
@@ -175,15 +180,19 @@ def certificate(objective: str, score: float, res, sign: float, constant: float,
 
 
 def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | None = None, budget: float | None = None,
-                 min_score: float | None = None, max_sensors: int | None = None, config: SolveConfig | None = None) -> dict:
+                 min_score: float | None = None, max_sensors: int | None = None, config: SolveConfig | None = None,
+                 constraints: tuple = ()) -> dict:
     """Maximise the table score within ``budget`` (or, given ``min_score``, :func:`solve_min_cost`).
 
-    prices : (J,) per candidate. Returns chosen (J,) bool, cost, score, certificate.
+    prices : (J,) per candidate; constraints : ((Table, least score), ...) on the same candidates.
+    Returns chosen (J,) bool, cost, score, certificate.
     """
     config = config or SolveConfig()
     if (budget is None) == (min_score is None):
         raise InputError("give either a budget (maximise the score) or a minimum score (minimise the cost)")
     if min_score is not None:
+        if constraints:
+            raise InputError("side constraints go with a budget, not with a minimum score")
         return solve_min_cost(table, prices, separation, min_score, max_sensors, config)
     t0 = time.perf_counter()
     J = table.n_candidates
@@ -193,28 +202,47 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         prog.add_x_rows(separation, -np.inf, 1.0)
     if max_sensors is not None:
         prog.count_bounds(0.0, float(max_sensors))
+    side = [(prog.add_table(t), t, float(least)) for t, least in constraints]
+    for i, _, least in side:
+        c_i, k_i = prog.score_row(i)
+        prog._row(sp.csr_matrix(SCALE * c_i[None, :]), SCALE * (least - k_i) - 1e-7, np.inf)
     coef, const = prog.score_row(idx)
     prog.add_x_row(prices, -np.inf, float(budget))
-    start = greedy_budget(table, prices, separation, float(budget), max_sensors)
+    start = np.zeros(J, dtype=bool)
+    for _, t, least in side:  # a feasible start: reach each side constraint greedily, then the objective
+        reached = greedy_budget(t, prices, separation, float(budget), max_sensors, start=start, until=least)
+        if t.score(reached) < least - 1e-12 and len(side) == 1:  # the side objective's own optimum, then
+            reached = solve_budget(t, prices, separation, budget, max_sensors=max_sensors, config=config)["chosen"]
+        start = reached
+        if t.score(start) < least - 1e-12:
+            start = None
+            break
+    if start is not None:
+        start = greedy_budget(table, prices, separation, float(budget), max_sensors, start=start if side else None)
     res = prog.solve(-SCALE * coef, config)
     seconds = time.perf_counter() - t0
     chosen, source = start, "greedy"
     if res.x is not None:
         milp_chosen = np.asarray(res.x[:J]) > 0.5
-        if prices[milp_chosen].sum() <= budget + 1e-9 and table.score(milp_chosen) >= table.score(start) - 1e-12:
+        if start is None or (prices[milp_chosen].sum() <= budget + 1e-9 and table.score(milp_chosen) >= table.score(start) - 1e-12):
             chosen, source = milp_chosen, "milp"
+    if chosen is None:
+        raise InputError(f"no rig within the budget {budget:g} meets the side constraints ({res.message})")
     score = table.score(chosen)
     cert = certificate(table.name, score, res, -1.0, const, J, seconds, config)
     cert["answer"] = source  # the MILP's, or the cost-benefit greedy's where the MILP's was worse at the time limit
+    cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for _, t, least in side]
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
 
 
-def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, max_sensors: int | None = None) -> np.ndarray:
+def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, max_sensors: int | None = None,
+                  start: np.ndarray | None = None, until: float | None = None) -> np.ndarray:
     """Cost-benefit greedy (Khuller et al.'s budgeted coverage): add the candidate with the best gain
-    per price that fits, until none gains; the better of that and the best single candidate. (J,) bool."""
+    per price that fits, until none gains (or the score reaches ``until``); from scratch, the better of
+    that and the best single candidate. start : (J,) bool, sensors already chosen. Returns (J,) bool."""
     J = table.n_candidates
     sep = sp.csr_matrix(separation) if separation is not None and separation.shape[0] else sp.csr_matrix((0, J))
-    chosen = np.zeros(J, dtype=bool)
+    chosen = np.zeros(J, dtype=bool) if start is None else np.asarray(start, dtype=bool).copy()
     current = table.score(chosen)
     limit = max_sensors if max_sensors is not None else J
     while chosen.sum() < limit:
@@ -232,8 +260,10 @@ def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, m
             break
         chosen[cand[best]] = True
         current += gain[best]
+        if until is not None and current >= until - 1e-12:
+            return chosen
     affordable = np.flatnonzero(prices <= budget + 1e-9)
-    if len(affordable):
+    if len(affordable) and start is None and until is None:
         singles = np.eye(J, dtype=bool)[affordable]
         values = table.score_many(singles)
         if values.max() > current:
@@ -277,13 +307,14 @@ def solve_min_cost(table: Table, prices: np.ndarray, separation, min_score: floa
 
 
 def pareto_front(table: Table, prices: np.ndarray, budgets, separation=None, max_sensors=None,
-                 config: SolveConfig | None = None, progress=None) -> list[dict]:
+                 config: SolveConfig | None = None, progress=None, constraints: tuple = ()) -> list[dict]:
     """Best score at each budget, keeping the budgets where the score rises: the Pareto front of cost
     against score (each point with its own certificate)."""
     front, best = [], -math.inf
     for i, b in enumerate(sorted(set(float(x) for x in budgets))):
         try:
-            point = solve_budget(table, prices, separation, budget=b, max_sensors=max_sensors, config=config)
+            point = solve_budget(table, prices, separation, budget=b, max_sensors=max_sensors, config=config,
+                                 constraints=constraints)
         except InputError:
             continue
         if progress is not None:

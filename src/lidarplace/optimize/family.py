@@ -102,7 +102,8 @@ def solve_rig(tables: list[Table], k: int, separation: sp.spmatrix | None, aggre
     if k > J:
         raise InputError(f"{k} sensors asked for, only {J} shared candidates")
     prog = Program(J)
-    rows = [prog.score_row(prog.add_table(t)) for t in tables]
+    for t in tables:
+        prog.add_table(t)
     rows = [prog.score_row(i) for i in range(len(tables))]
     prog.count_bounds(float(k), float(k))
     if separation is not None and separation.shape[0]:

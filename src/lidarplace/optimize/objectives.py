@@ -172,7 +172,6 @@ def candidate_table(objective: dict, evaluator_for, sensors, k: int, min_points:
     """
     kind = objective["kind"]
     if kind == "lo":
-        vis = np.zeros((len(sensors), 0), dtype=bool)
         by_model: dict = {}
         for j, s in enumerate(sensors):
             by_model.setdefault(s.model, []).append(j)
