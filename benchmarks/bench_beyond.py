@@ -53,7 +53,7 @@ def _budget(report) -> None:
 
     vehicle = ellipsoid_car()
     models = [get_lidar("vlp16"), get_lidar("carla-default")]
-    for spacing in (0.3, 0.1, 0.075, 0.06):  # the first spacing with at least 1,500 roof elements
+    for spacing in (0.1, 0.075, 0.06, 0.055, 0.05):  # the first spacing with at least 1,500 roof elements
         space, sensors = candidates(vehicle, models, "roof", spacing)
         if space.n >= 1500:
             break

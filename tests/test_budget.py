@@ -176,3 +176,16 @@ def test_lo_with_a_blind_area_limit_equals_brute_force(instance):
     assert cert["constraints"][0]["value"] >= least - 1e-9
     if cert["proved"]:
         assert got["score"] == pytest.approx(best, abs=1e-9)
+
+
+def test_report_draws_pareto_and_lists_the_front():
+    from lidarplace.report.beyond import beyond_figures, beyond_sections
+
+    result = {"kind": "budget", "certificate": {"objective": "%LO_4", "score": 0.5, "bound": 0.5, "gap": 0.0, "proved": True,
+                                                "candidates": 20, "seconds": 1.0},
+              "pareto": [{"budget": 1000.0, "cost": 1000.0, "score": 0.3, "label": "1 x cheap"},
+                         {"budget": 3000.0, "cost": 2000.0, "score": 0.5, "label": "2 x cheap"}]}
+    names = [name for name, _, _ in beyond_figures(result)]
+    assert names == ["pareto"]
+    sections = {sid: body for _, body, sid in beyond_sections(result)}
+    assert "2 x cheap" in sections["pareto"] and "0.50000" in sections["pareto"] and "proved" in sections["certificate"]
