@@ -26,6 +26,11 @@ def evaluate(
     threshold: ThresholdOpt = 1,
     sector: Annotated[Optional[list[str]], typer.Option("--sector", help="Sector weight NAME=W (front, left, back, right); repeatable.")] = None,
     multires: Annotated[bool, typer.Option("--multires", help="Also the multi-resolution score (grids 120..1200).")] = False,
+    metric: Annotated[Optional[list[str]], typer.Option("--metric", help="Also: blind-zone (ground blind zone) or targets (points on pedestrian, cyclist, car); repeatable.")] = None,
+    blind_bin: Annotated[float, typer.Option("--blind-bin", help="blind-zone: azimuth bin, degrees.")] = 1.0,
+    blind_radius: Annotated[Optional[list[float]], typer.Option("--blind-radius", help="blind-zone: radius of a reported blind area, metres (default 5 and 10; the range is added); repeatable.")] = None,
+    target: Annotated[Optional[list[str]], typer.Option("--target", help="targets: class pedestrian, cyclist or car (default all); repeatable.")] = None,
+    min_points: Annotated[int, typer.Option("--min-points", help="targets: returns a target needs to be detectable.")] = 5,
     no_bodies: Annotated[bool, typer.Option("--no-bodies", help="Ignore occlusion by the other sensors' bodies.")] = False,
     radius: RadiusOpt = 10.0,
     height: HeightOpt = 4.0,
@@ -79,6 +84,11 @@ def evaluate(
     data["vehicle"] = {"name": veh.name, "source": veh.source, "size": [float(x) for x in veh.size]}
     if multires:
         data["multires"] = ev.multires(mounts)
+    from .metrics import extra_metrics, metric_options
+
+    extra_options = metric_options(metric, blind_bin, blind_radius, target, min_points, not no_bodies)
+    extra, extra_objects = extra_metrics(ev, mounts, extra_options)
+    data.update(extra)
     if out is not None:
         with run_folder(out, command_line()):
             _write_run(out, veh, ev, result, data, plot, no_progress, config={
@@ -86,11 +96,16 @@ def evaluate(
                 "rig_origin": rig_origin,
                 "lidar": [m.to_dict() for m in model] if isinstance(model, list) else model.to_dict(),
                 "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
-                "cylinder": ev.cylinder.to_dict(), "import": opts, "backend": backend, "seed": seed})
+                "cylinder": ev.cylinder.to_dict(), "import": opts, "backend": backend, "seed": seed,
+                **({"metrics": extra_options} if extra_options["metrics"] else {})}, extra_objects=extra_objects)
     if json_out:
         typer.echo(to_json(data))
         return
     _print_table(data)
+    if extra:
+        from .metrics import print_metrics
+
+        print_metrics(extra)
 
 
 def _parse_sectors(items: list[str]) -> dict[str, float]:
@@ -107,7 +122,8 @@ def _parse_sectors(items: list[str]) -> dict[str, float]:
     return sectors
 
 
-def _write_run(out, veh, ev, result, data: dict, plot: bool, no_progress: bool, config: dict) -> None:
+def _write_run(out, veh, ev, result, data: dict, plot: bool, no_progress: bool, config: dict,
+               extra_objects=None) -> None:
     """config.json, result.json and (``plot``) the figures into the run folder ``out``."""
     from ..runio import vehicle_record, write_run
 
@@ -121,6 +137,10 @@ def _write_run(out, veh, ev, result, data: dict, plot: bool, no_progress: bool, 
         with progress_bar("one more sensor at each candidate", not no_progress) as update:
             next_sensor = next_sensor_map(ev, result, progress=update)
         evaluation_figures(veh, result, out, next_sensor=next_sensor)
+        if extra_objects:
+            from ..report.beyond import metric_figures
+
+            metric_figures(veh, extra_objects, out)
 
 
 def _print_table(data: dict) -> None:

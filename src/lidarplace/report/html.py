@@ -138,6 +138,12 @@ def result_figures(result: Mapping, run_dir: Path | None = None) -> tuple[list[t
         attempt("critic", "The critic's Q over the surface beside the true %LO.",
                 lambda: F.critic_figure(critic.get("points") or critic.get("positions"), critic["q"],
                                         critic.get("true") or critic.get("lo"), verts, faces, critic.get("normals")))
+    from .beyond import beyond_figures  # blind zone, targets, budget, family (issue 16)
+
+    try:
+        made += [(name, caption, F.figure_bytes(fig, "png")) for name, caption, fig in beyond_figures(result)]
+    except (InputError, ValueError, TypeError, KeyError, IndexError) as exc:
+        notes.append(f"beyond-the-cylinder figures: not drawn ({exc})")
     return made, notes
 
 
@@ -289,9 +295,16 @@ def versions_section(ctx: ReportContext) -> Section | None:
     return Section("Versions", "versions", (_kv_table(list(versions.items())),))
 
 
+def beyond_section(ctx: ReportContext) -> list[Section]:
+    """Blind zone, points on target, budget and family sections (issue 16), when the result has them."""
+    from .beyond import beyond_sections
+
+    return [Section(title, sid, (Markup(body),)) for title, body, sid in beyond_sections(ctx.result)]
+
+
 SectionFn = Callable[[ReportContext], "Section | Sequence[Section] | None"]
 SECTIONS: tuple[SectionFn, ...] = (
-    view_section, sensors_section, optimizers_section, training_section, figures_section,
+    view_section, sensors_section, optimizers_section, training_section, beyond_section, figures_section,
     summary_section, config_section, versions_section,
 )
 """The page's sections, in order: add yours here (see the module docstring)."""
