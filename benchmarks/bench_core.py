@@ -92,6 +92,27 @@ def _bodies_side_by_side(ev, mounts, repeat: int = 15) -> tuple[float, float, fl
     return statistics.median(with_b), statistics.median(without), ratio
 
 
+def _bodies_cpu_ratio(ev, mounts, repeat: int = 9) -> float:
+    """With / without bodies in CPU seconds with Dr.Jit on one thread: the work the bodies add,
+    steadier than wall-clock on a shared machine (the thread count is restored after)."""
+    import time
+
+    import drjit as dr
+
+    threads = dr.thread_count()
+    dr.set_thread_count(1)
+    try:
+        best = {True: float("inf"), False: float("inf")}
+        for _ in range(repeat):
+            for bodies in (True, False):
+                c = time.process_time()
+                ev.evaluate(mounts, check=False, occlude_bodies=bodies)
+                best[bodies] = min(best[bodies], time.process_time() - c)
+    finally:
+        dr.set_thread_count(threads)
+    return best[True] / best[False]
+
+
 def _bodies_rows(report, model, cyl) -> None:
     """16 sensors on the box (a 4 x 4 grid over the roof, and packed 0.1 m apart), bodies on and off."""
     ev = Evaluator(Vehicle.box(), model, cyl)
@@ -102,6 +123,8 @@ def _bodies_rows(report, model, cyl) -> None:
         report(f"box, 16 sensors {label}: with bodies", with_b * 1e3, "ms")
         report(f"box, 16 sensors {label}: without bodies", without * 1e3, "ms")
         report(f"box, 16 sensors {label}: with / without bodies", ratio, "x", 1.5 if spread == 1.0 else None)
+        if ev.caster.backend == "mitsuba":
+            report(f"box, 16 sensors {label}: with / without, CPU on one thread", _bodies_cpu_ratio(ev, mounts), "x")
 
 
 def run(report) -> None:

@@ -1,6 +1,7 @@
 """Searches on the coverage cache: GA and CMA-ES evaluations per second through the driver, beside
 the cache's own batched rate and a do-nothing optimizer of the same batch size (the driver's floor),
-and pycma as the reference engine of CMA-ES; all in one run on the test box's roof (k = 4)."""
+and pycma as the reference engine of CMA-ES; all in one run on the test box's roof (k = 4). Each rate also
+per CPU-second of the process, which a shared machine disturbs less than wall-clock time."""
 
 from __future__ import annotations
 
@@ -33,15 +34,18 @@ class _Replay(Optimizer):
         return self.sets[:max_batch]
 
 
-def _rate(make, cache) -> tuple[float, object]:
-    """Median evaluations per second of a fresh ``make()`` driven for EVALUATIONS, and its last result."""
-    results = []
+def _rate(make, cache) -> tuple[float, float, object]:
+    """Median evaluations per wall-clock second of a fresh ``make()`` driven for EVALUATIONS, the
+    best per CPU-second of this process (steadier on a shared machine), and its last result."""
+    results, cpu = [], []
 
     def one():
+        c = time.process_time()
         results.append(drive(make(), cache, Budget(evaluations=EVALUATIONS)))
+        cpu.append(time.process_time() - c)
 
     sec = median_time(one, repeat=5, warmup=1)
-    return results[-1].evaluations / sec, results[-1]
+    return results[-1].evaluations / sec, results[-1].evaluations / min(cpu), results[-1]
 
 
 def run(report) -> None:
@@ -53,17 +57,20 @@ def run(report) -> None:
     batched = median_time(lambda: cache.score_many(sets), repeat=5)
     report("box roof: cache.score_many, 100,000 sets at once", len(sets) / batched, "sets/s")
 
-    ga, ga_result = _rate(lambda: GeneticAlgorithm(space, seed=0), cache)
+    ga, ga_cpu, ga_result = _rate(lambda: GeneticAlgorithm(space, seed=0), cache)
     report("GA (population 64): evaluations/s through the driver", ga, "evals/s", 100_000, higher_is_better=True)
+    report("GA: evaluations per CPU-second of the process", ga_cpu, "evals/s")
     report(f"GA: best cached %LO_4 after {EVALUATIONS} evaluations", ga_result.score, "")
-    floor, _ = _rate(lambda: _Replay(space, sets[:60]), cache)
+    floor, floor_cpu, _ = _rate(lambda: _Replay(space, sets[:60]), cache)
     report("driver + cache alone, batches of 60 (GA's generation)", floor, "evals/s")
+    report("driver + cache alone: evaluations per CPU-second", floor_cpu, "evals/s")
 
-    cma, cma_result = _rate(lambda: CMAES(space, seed=0), cache)
+    cma, cma_cpu, cma_result = _rate(lambda: CMAES(space, seed=0), cache)
     report("CMA-ES (numpy engine): evaluations/s through the driver", cma, "evals/s", 100_000, higher_is_better=True)
+    report("CMA-ES: evaluations per CPU-second of the process", cma_cpu, "evals/s")
     report(f"CMA-ES: best cached %LO_4 after {EVALUATIONS} evaluations ({cma_result.extra['restarts']} restarts)",
            cma_result.score, "")
-    ref, ref_result = _rate(lambda: CMAES(space, seed=0, config=CMAConfig(engine="pycma")), cache)
+    ref, _, ref_result = _rate(lambda: CMAES(space, seed=0, config=CMAConfig(engine="pycma")), cache)
     report("CMA-ES (pycma engine, the reference): evaluations/s", ref, "evals/s")
     report(f"CMA-ES pycma: best cached %LO_4 after {EVALUATIONS} evaluations", ref_result.score, "")
     report("CMA-ES numpy / pycma engine (evaluations/s)", cma / ref, "x")
