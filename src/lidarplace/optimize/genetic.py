@@ -21,7 +21,6 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
 from .base import Optimizer
@@ -75,6 +74,8 @@ def best_assignment(cost: np.ndarray) -> np.ndarray:
     assignment of least total cost (ties: the first permutation in lexicographic order)."""
     c, m, _ = cost.shape
     if m > _PERMUTE_UP_TO:
+        from scipy.optimize import linear_sum_assignment  # imported here: scipy.optimize costs 1.3 s to import
+
         return np.array([linear_sum_assignment(cost[i])[1] for i in range(c)], dtype=np.int64).reshape(c, m)
     perms = _permutations(m)  # (m!, m)
     flat = np.arange(m) * m + perms  # (m!, m): where row i's pick sits in a flattened (m, m) cost
