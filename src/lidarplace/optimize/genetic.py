@@ -74,7 +74,7 @@ def best_assignment(cost: np.ndarray) -> np.ndarray:
     assignment of least total cost (ties: the first permutation in lexicographic order)."""
     c, m, _ = cost.shape
     if m > _PERMUTE_UP_TO:
-        from scipy.optimize import linear_sum_assignment  # imported here: scipy.optimize costs 1.3 s of start-up
+        from scipy.optimize import linear_sum_assignment  # imported here: scipy.optimize costs 1.3 s to import
 
         return np.array([linear_sum_assignment(cost[i])[1] for i in range(c)], dtype=np.int64).reshape(c, m)
     perms = _permutations(m)  # (m!, m)
