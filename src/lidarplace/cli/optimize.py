@@ -201,32 +201,38 @@ def _print(result: dict) -> None:
     from rich.table import Table
 
     con = console()
-    bound = result.get("bound") or {}
+    cert = result.get("certificate") or {}
     space = result["space"]
     t = Table(title=f"%LO_{result['k']} on {result['vehicle']['name']}: {space['elements']} candidates "
-                    f"({', '.join(space['config']['regions'] or ['all regions'])}), lidar {result['lidar']}")
-    for col in ("method", "cached", "full", "evaluations", "time [s]", "gap to bound"):
+                    f"({', '.join(space['config']['regions'] or ['all regions'])}), lidar {result['lidar']}, "
+                    f"sensors' bodies counted")
+    for col in ("method", "full", "evaluations", "time [s]", "gap to bound"):
         t.add_column(col, justify="right" if col != "method" else "left")
 
     def gap(v):
-        return "-" if v is None else f"{v:.3%}"
+        return "no bound" if cert.get("bound") is None else ("-" if v is None else f"{v:.3%}")
 
     for name, m in result["methods"].items():
-        t.add_row(name + (" (resumed)" if m.get("resumed") else ""), f"{m['score']:.5f}", f"{m['score_full']:.5f}",
+        t.add_row(name + (" (resumed)" if m.get("resumed") else ""), f"{m['score_full']:.5f}",
                   str(m["evaluations"]), f"{m['seconds']:.2f}", gap(m.get("gap")))
     for name, m in result["layouts"].items():
-        t.add_row(f"[dim]layout {name}[/dim]", f"{m['score']:.5f}", f"{m['score_full']:.5f}", "1", "-", gap(m.get("gap")))
+        t.add_row(f"[dim]layout {name}[/dim]", f"{m['score_full']:.5f}", "1", "-", gap(m.get("gap")))
     con.print(t)
-    if bound.get("upper") is not None:
-        con.print(f"MILP bound {bound['upper']:.5f} on the cached objective "
-                  f"({'optimal' if bound.get('optimal') else bound.get('status', '')}), "
-                  f"best cached answer within {gap(bound.get('gap'))}")
     refined = result.get("refined")
     if refined:
-        con.print(f"refined {refined['from']} with {refined['evaluations']} full evaluations (other sensors' bodies): "
+        con.print(f"refined {refined['from']} with {refined['evaluations']} full evaluations: "
                   f"{refined['start_full']:.5f} -> {refined['score_full']:.5f} ({refined['moves']} moves)")
     best = result["best"]
-    con.print(f"best: [bold]{best['method']}[/bold]  %LO_{result['k']} = [bold]{best['score_full']:.5f}[/bold] "
-              f"(cached {best['score']:.5f});  cache {result['timings']['cache']:.1f} s"
-              + (" (loaded)" if result["cache"].get("loaded") else ""))
+    con.print(f"best: [bold]{best['method']}[/bold]  %LO_{result['k']} = [bold]{best['score_full']:.5f}[/bold]"
+              f";  cache {result['timings']['cache']:.1f} s" + (" (loaded)" if result["cache"].get("loaded") else ""))
+    con.print(_certificate_line(cert))
     con.print(mounts_table(best["mounts"]))
+
+
+def _certificate_line(cert: dict) -> str:
+    """What the certificate proves, in words true for the full objective."""
+    if cert.get("bound") is None:
+        return "certificate: no bound (no MILP bound below 1.0 on the full objective)"
+    head = "optimal" if cert.get("proved") else f"within {cert['gap']:.3%} of the best possible"
+    return (f"certificate: {head} on the {cert['candidates']} candidates, full objective "
+            f"(score {cert['score']:.5f}, bound {cert['bound']:.5f}, {cert['seconds']:.1f} s)")

@@ -124,6 +124,9 @@ class Optimizer:
     """
 
     name = "optimizer"
+    best_only = False
+    """True when only the best score of each batch matters to the method (random search): the
+    body-aware cache may then skip the bodies of sets whose plain cached score cannot beat the best."""
 
     def __init__(self, space: SearchSpace, seed: int = 0):
         self.space = space
@@ -188,7 +191,10 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
             break
         if len(sets) > remaining:
             raise RuntimeError(f"{optimizer.name} asked {len(sets)} sets with {remaining} evaluations left")
-        scores = cache.score_many(sets)
+        if optimizer.best_only and getattr(cache, "body_aware", False):
+            scores = cache.score_many(sets, floor=best)  # sets that cannot beat the best are left at their bound
+        else:
+            scores = cache.score_many(sets)
         ok = space.feasible(sets)
         scores = np.where(ok, scores, INFEASIBLE)
         optimizer.tell(sets, scores)

@@ -10,8 +10,9 @@ Each element's view of the wall (vehicle occlusion only) is cast once with
 
 and "seen by at least p" is a bit-sliced threshold of the k rows (OR/AND over uint64 words),
 counted with a popcount. Cells every element sees, or none does, are constant and kept out of the
-bits. The other sensors' bodies are not in the cache: they only hide cells, so the cached score of
-a set is an upper bound of its full score, and answers are re-scored by a full evaluation.
+bits. The other sensors' bodies are not in this cache: they only hide cells, so the cached score of
+a set is an upper bound of its full score; :class:`lidarplace.optimize.bodyaware.BodyCache` takes
+their pair shadows off, and answers are re-scored by a full evaluation.
 
 The file (npz, written atomically) holds the raw visibility bits and a key of the vehicle, the
 models, the cylinder and the elements; a cache whose key differs is rebuilt.
@@ -23,6 +24,7 @@ import hashlib
 import json
 import logging
 import time
+import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -106,7 +108,7 @@ class CoverageCache:
                 if cache.key == key:
                     log.info("coverage cache %s loaded from %s", key, path)
                     return cache
-            except (InputError, OSError, ValueError, KeyError) as exc:
+            except (InputError, OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
                 log.warning("coverage cache %s unusable (%s): rebuilding", path, exc)
         t0 = time.perf_counter()
         base = evaluator or Evaluator(space.vehicle, space.model_types[0], cylinder, metric, backend)
@@ -180,6 +182,8 @@ class CoverageCache:
         col_w = sector_weights(self.cylinder, dict(self.metric.sectors))
         cell_w = np.ones(n_cells) if col_w is None else np.repeat(col_w, self.cylinder.n_height)
         cell_w = cell_w / cell_w.sum()
+        self.cell_weight = cell_w
+        """(C,) float64: the normalised weight of each flat cell."""
         kept = np.flatnonzero(~self.always & ~self.never)
         classes = np.unique(cell_w[kept]) if len(kept) else np.zeros(0)
         order, word_weight = [], []

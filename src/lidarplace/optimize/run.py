@@ -4,7 +4,13 @@ and the run directory that lets an interrupted run resume.
 RUN_DIR holds ``config.json`` (written first), ``cache/coverage-<key>.npz`` (written as soon as it
 is cast), ``methods/<method>.json`` (one checkpoint per finished method, keyed by a fingerprint of
 everything its answer depends on) and, at the end, ``result.json``. Running the same command again
-reuses the cache and skips the methods whose checkpoint matches.
+reuses the cache and skips the methods whose checkpoint matches; an unusable checkpoint is run again.
+
+One objective: every method searches the body-aware cache, every answer is scored in full, and
+the run's answer is the best full score of any method or of the refinement. The MILP runs last,
+seeded with the others' answers, and its bound caps the full score of every placement on the
+candidate set: ``certificate`` = {objective: full, score S, bound B (None when no bound below 1 is
+known), gap (B - S) / B, proved, candidates, seconds}.
 """
 
 from __future__ import annotations
@@ -23,9 +29,9 @@ from ..evaluate import Evaluator, MetricSpec
 from ..occupancy import Cylinder
 from ..runio import read_json, to_json, vehicle_record, write_json_atomic, write_run
 from ..vehicle import Vehicle, load_vehicle
-from . import METHODS, default_budget, finish, full_evaluator, make_optimizer
+from .methods import METHODS, body_cache, default_budget, finish, full_evaluator, make_optimizer, method_config
 from .base import Budget, drive
-from .cache import CoverageCache
+from .cache import CoverageCache, cache_key
 from .layouts import LAYOUTS, layout_indices
 from .space import SearchSpace, SpaceConfig
 
@@ -68,6 +74,10 @@ class RunConfig:
     """Per-method settings: {method: {field: value}} (fields of the method's config)."""
     refine: int = 200
     """Full evaluations of the occlusion-aware refinement of the best answers (0: none)."""
+    start: tuple[tuple[float, float, float, float, float, float], ...] = ()
+    """A starting rig: (x, y, z, roll, pitch, yaw) per sensor, metres and degrees, our frame; () none."""
+    keep: tuple[int, ...] = ()
+    """1-based indices into ``start`` of the sensors held fixed."""
 
     def __post_init__(self) -> None:
         methods = tuple(self.methods)
@@ -83,6 +93,18 @@ class RunConfig:
         for m in self.options:
             if m not in METHODS:
                 raise InputError(f"options for unknown method {m!r}; known: {', '.join(METHODS)}")
+        start = tuple(tuple(float(v) for v in mount) for mount in self.start)
+        if any(len(m) != 6 for m in start):
+            raise InputError("start rig: each sensor needs x, y, z, roll, pitch, yaw")
+        if start and len(start) != self.space.k:
+            raise InputError(f"start rig of {len(start)} sensors for k = {self.space.k}")
+        object.__setattr__(self, "start", start)
+        keep = tuple(int(i) for i in self.keep)
+        if keep and not start:
+            raise InputError("--keep needs a start rig")
+        if any(not 1 <= i <= len(start) for i in keep) or len(set(keep)) != len(keep):
+            raise InputError(f"--keep {','.join(map(str, keep))}: sensor numbers 1..{len(start)}, each once")
+        object.__setattr__(self, "keep", keep)
 
     def budget_of(self, method: str) -> Budget:
         return self.budget or default_budget(method)
@@ -103,14 +125,35 @@ class RunConfig:
             "layouts": list(self.layouts),
             "options": {m: dict(o) for m, o in self.options.items()},
             "refine": self.refine,
+            "start": [list(m) for m in self.start],
+            "keep": list(self.keep),
         }
 
 
-def _fingerprint(cache: CoverageCache, config: RunConfig, method: str) -> str:
+def _fingerprint(cache, config: RunConfig, method: str, known: list | None = None) -> str:
     payload = {"cache": cache.key, "space": config.space.to_dict(), "metric": config.metric.to_dict(),
                "method": method, "budget": config.budget_of(method).to_dict(), "seed": config.seed,
-               "options": config.options.get(method, {})}
+               "options": config.options.get(method, {}), "objective": "body-aware", "start": config.start,
+               "known": [[int(i) for i in x] for x, _ in known or []]}
     return hashlib.sha1(to_json(payload, indent=None).encode()).hexdigest()[:16]
+
+
+_ENTRY_KEYS = {"score": float, "score_full": float, "indices": list, "mounts": list, "seconds": float,
+               "evaluations": int}
+
+
+def _usable_entry(saved, fingerprint: str, k: int) -> dict | None:
+    """The result in a checkpoint when it has the fingerprint and every field a result needs, else None."""
+    if not isinstance(saved, dict) or saved.get("fingerprint") != fingerprint or not isinstance(saved.get("result"), dict):
+        return None
+    entry = saved["result"]
+    for key, kind in _ENTRY_KEYS.items():
+        value = entry.get(key)
+        if value is None or isinstance(value, bool) or not isinstance(value, (int, float) if kind is float else kind):
+            return None
+    if len(entry["indices"]) != k or len(entry["mounts"]) != k:
+        return None
+    return entry
 
 
 def _method_entry(result) -> dict:
@@ -121,13 +164,94 @@ def _method_entry(result) -> dict:
 
 def _with_gap(entry: dict, upper: float | None) -> dict:
     out = {k: v for k, v in entry.items() if k != "counts"}
-    out["gap"] = None if upper is None or upper <= 0 else max(0.0, (upper - entry["score"]) / upper)
+    out["gap"] = None if upper is None or upper <= 0 else max(0.0, (upper - entry["score_full"]) / upper)
     return out
+
+
+class _Run:
+    """The state of one run: space, caches, evaluators, checkpoints, timings (see :func:`run_optimize`)."""
+
+    def __init__(self, config: RunConfig, out: Path | None, vehicle: Vehicle, progress: Progress | None):
+        self.config, self.out, self.progress = config, out, progress
+        self.space = space = SearchSpace(vehicle, config.space)
+        for m in config.methods:  # bad options fail before any ray is cast
+            method_config(m, config.options.get(m))
+        self.evaluator = Evaluator(vehicle, space.model_types[0], config.cylinder, config.metric, config.backend)
+        self.cache_path = out / "cache" / f"coverage-{cache_key(space, config.cylinder)}.npz" if out is not None else None
+        self.timings: dict = {"methods": {}, "full_evaluations": 0.0}
+        self.entries: dict[str, dict] = {}
+
+    def build_cache(self) -> None:
+        t0 = time.perf_counter()
+        space, config, progress = self.space, self.config, self.progress
+        if progress is not None:
+            progress.note(f"{space.n} candidates ({', '.join(f'{r} {c}' for r, c in space.describe()['per_region'].items())})")
+        self.cache = CoverageCache.build(space, config.cylinder, config.metric, self.evaluator, self.cache_path,
+                                         progress.cache if progress is not None else None)
+        self.timings["cache"] = time.perf_counter() - t0
+        self.full_ev = full_evaluator(space, self.cache, self.evaluator)
+        self.objective = body_cache(self.cache, self.full_ev)
+
+    def full_score(self, indices) -> float:
+        t0 = time.perf_counter()
+        score = self.full_ev.evaluate(self.space.mounts(indices), check=False).score
+        self.timings["full_evaluations"] += time.perf_counter() - t0
+        return score
+
+    def method(self, m: str, known: list | None = None) -> None:
+        """Run method ``m`` (or reuse its checkpoint) into ``entries``."""
+        config, out = self.config, self.out
+        fp = _fingerprint(self.cache, config, m, known)
+        ckpt = out / "methods" / f"{m}.json" if out is not None else None
+        if ckpt is not None and ckpt.is_file():
+            try:
+                entry = _usable_entry(read_json(ckpt), fp, self.space.k)
+            except (InputError, ValueError, OSError) as exc:
+                entry = None
+                log.warning("%s: unreadable checkpoint (%s)", ckpt, exc)
+            if entry is not None:
+                self.entries[m] = {**entry, "resumed": True}
+                self.timings["methods"][m] = entry["seconds"]
+                if self.progress is not None:
+                    self.progress.note(f"{m}: finished before, reused ({ckpt})")
+                return
+            log.warning("%s: not a usable checkpoint of this run; running %s again", ckpt, m)
+        budget = config.budget_of(m)
+        opt = make_optimizer(self.space, m, config.seed, self.objective, config.options.get(m), budget,
+                             full_score=self.full_score, known=known or ())
+        cb = (lambda e, s, b, _m=m: self.progress.method(_m, e, s, b)) if self.progress is not None else None
+        result = drive(opt, self.objective, Budget() if m == "milp" else budget, cb)
+        t1 = time.perf_counter()
+        result = finish(result, self.space, self.full_ev)
+        self.timings["full_evaluations"] += time.perf_counter() - t1
+        self.entries[m] = _method_entry(result)
+        self.timings["methods"][m] = result.seconds
+        if ckpt is not None:
+            write_json_atomic(ckpt, {"fingerprint": fp, "result": self.entries[m]})
+
+    def layouts(self) -> dict:
+        t1 = time.perf_counter()
+        out = {}
+        for name in self.config.layouts:
+            idx = layout_indices(self.space, name)
+            ev = self.full_ev.evaluate(self.space.mounts(idx), check=True)
+            out[name] = {"score": self.objective.score(idx), "score_full": ev.score, "indices": [int(i) for i in idx],
+                         "mounts": [mt.to_dict() for mt in ev.mounts]}
+        self.timings["layouts"] = time.perf_counter() - t1
+        return out
+
+    def refine(self, order: list) -> dict | None:
+        if self.config.refine <= 0 or not order:
+            return None
+        t1 = time.perf_counter()
+        refined = _refine_best(self.space, self.objective, self.full_ev, self.entries, order, self.config.refine)
+        self.timings["refine"] = time.perf_counter() - t1
+        return refined
 
 
 def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: Vehicle | None = None,
                  progress: Progress | None = None) -> dict:
-    """Run ``config`` (every method, the layouts, the bound) and return the result dict.
+    """Run ``config`` (every method, the layouts, the refinement, the bound) and return the result dict.
 
     out_dir : the run directory (config.json, cache, checkpoints, result.json); None: nothing written.
     vehicle : the vehicle, when already loaded.
@@ -135,118 +259,83 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
     t_start = time.perf_counter()
     out = Path(out_dir) if out_dir is not None else None
     vehicle = vehicle or load_vehicle(config.vehicle, **config.import_options)
-    space = SearchSpace(vehicle, config.space)
-    for m in config.methods:  # bad options fail before any ray is cast
-        make_optimizer(space, m, config.seed, None if m != "milp" else _Placeholder(), config.options.get(m), config.budget_of(m))
+    run = _Run(config, out, vehicle, progress)
     config_dict = config.to_dict()
     if out is not None:
         if out.exists() and not out.is_dir():
             raise InputError(f"--out {out}: exists and is not a directory")
         write_json_atomic(out / "config.json", config_dict)
-    evaluator = Evaluator(vehicle, space.model_types[0], config.cylinder, config.metric, config.backend)
-    cache_path = None
-    if out is not None:
-        from .cache import cache_key
-
-        cache_path = out / "cache" / f"coverage-{cache_key(space, config.cylinder)}.npz"
-    t0 = time.perf_counter()
-    if progress is not None:
-        progress.note(f"{space.n} candidates ({', '.join(f'{r} {c}' for r, c in space.describe()['per_region'].items())})")
-    cache = CoverageCache.build(space, config.cylinder, config.metric, evaluator, cache_path,
-                                progress.cache if progress is not None else None)
-    t_cache = time.perf_counter() - t0
-    full_ev = full_evaluator(space, cache, evaluator)
-
-    entries: dict[str, dict] = {}
-    timings = {"cache": t_cache, "methods": {}, "full_evaluations": 0.0}
+    run.build_cache()
     for m in config.methods:
-        fp = _fingerprint(cache, config, m)
-        ckpt = out / "methods" / f"{m}.json" if out is not None else None
-        if ckpt is not None and ckpt.is_file():
-            try:
-                saved = read_json(ckpt)
-                if saved.get("fingerprint") == fp:
-                    entries[m] = saved["result"]
-                    entries[m]["resumed"] = True
-                    timings["methods"][m] = entries[m]["seconds"]
-                    if progress is not None:
-                        progress.note(f"{m}: finished before, reused ({ckpt})")
-                    continue
-            except (InputError, KeyError, TypeError) as exc:
-                log.warning("%s: unusable checkpoint (%s); running %s again", ckpt, exc, m)
-        budget = config.budget_of(m)
-        opt = make_optimizer(space, m, config.seed, cache, config.options.get(m), budget)
-        cb = (lambda e, s, b, _m=m: progress.method(_m, e, s, b)) if progress is not None else None
-        result = drive(opt, cache, Budget() if m == "milp" else budget, cb)
-        t1 = time.perf_counter()
-        result = finish(result, space, full_ev)
-        timings["full_evaluations"] += time.perf_counter() - t1
-        entries[m] = _method_entry(result)
-        timings["methods"][m] = result.seconds
-        if ckpt is not None:
-            write_json_atomic(ckpt, {"fingerprint": fp, "result": entries[m]})
-
-    layouts = {}
-    t1 = time.perf_counter()
-    for name in config.layouts:
-        idx = layout_indices(space, name)
-        ev = full_ev.evaluate(space.mounts(idx), check=True)
-        layouts[name] = {"score": cache.score(idx), "score_full": ev.score, "indices": [int(i) for i in idx],
-                         "mounts": [mt.to_dict() for mt in ev.mounts]}
-    timings["layouts"] = time.perf_counter() - t1
-
-    bound = None
-    if "milp" in entries:
-        b = dict(entries["milp"].get("extra", {}).get("bound", {}))
-        upper = b.get("upper")
-        best_cached = max(e["score"] for e in entries.values())
-        bound = {"upper": upper, "optimal": bool(b.get("optimal")), "gap":
-                 None if upper is None else max(0.0, (upper - best_cached) / upper) if upper > 0 else 0.0,
-                 "method": "milp", **{k: v for k, v in b.items() if k not in ("upper", "optimal", "gap", "score")}}
-    upper = bound["upper"] if bound else None
-
-    order = [m for m in METHODS if m in entries]
-    best_m = max(order, key=lambda m: (entries[m]["score_full"], entries[m]["score"], -order.index(m)))
-    best = dict(entries[best_m])
-    best["method"] = best_m
-    best.pop("history", None)
-    refined = None
-    if config.refine > 0:
-        t1 = time.perf_counter()
-        refined = _refine_best(space, cache, full_ev, entries, order, config.refine)
-        timings["refine"] = time.perf_counter() - t1
-        if refined is not None and refined["score_full"] > best["score_full"] + 1e-12:
-            best = {k: v for k, v in refined.items()}
-            best["method"] = f"refined {refined['from']}"
-    timings["total"] = time.perf_counter() - t_start
+        if m != "milp":
+            run.method(m)
+    layouts = run.layouts()
+    order = [m for m in METHODS if m in run.entries]
+    refined = run.refine(order)
+    candidates = [(m, run.entries[m]) for m in order]
+    if refined is not None:
+        candidates.append((f"refined {refined['from']}", refined))
+    if "milp" in config.methods:
+        known = [(np.array(e["indices"]), e["score_full"]) for _, e in candidates]
+        run.method("milp", known)
+        candidates.insert(len(order), ("milp", run.entries["milp"]))
+        order.append("milp")
+    best_name, best_entry = max(candidates, key=lambda c: c[1]["score_full"])  # first of equals: method order
+    best = {k: v for k, v in best_entry.items() if k not in ("history",)}
+    best["method"] = best_name
+    run.timings["total"] = time.perf_counter() - t_start
+    bound = _bound(run.entries.get("milp"))
+    certificate = _certificate(best["score_full"], bound, run.space.n, run.timings["total"])
+    upper = certificate["bound"]
     result = {
         "kind": "optimize",
         "vehicle": vehicle_record(vehicle, config.import_options),
-        "k": space.k,
+        "k": run.space.k,
         "lidar": config_dict["space"]["lidar"],
-        "lidars": [m.to_dict() for m in space.model_types],
-        "space": space.describe(),
+        "lidars": [m.to_dict() for m in run.space.model_types],
+        "space": run.space.describe(),
         "cylinder": config.cylinder.to_dict(),
         "metric": config.metric.to_dict(),
         "seed": config.seed,
-        "cache": {**cache.describe(), "path": str(cache_path) if cache_path else None},
-        "methods": {m: _with_gap(entries[m], upper) for m in order},
-        "layouts": {n: {**v, "gap": None if not upper else max(0.0, (upper - v["score"]) / upper)} for n, v in layouts.items()},
+        "cache": {**run.objective.describe(), "path": str(run.cache_path) if run.cache_path else None},
+        "methods": {m: _with_gap(run.entries[m], upper) for m in order},
+        "layouts": {n: _with_gap(v, upper) for n, v in layouts.items()},
         "bound": bound,
+        "certificate": certificate,
         "refined": {k: v for k, v in refined.items() if k != "counts"} if refined else None,
         "best": best,
         "score": best["score_full"],
-        "score_cached": best["score"],
+        "score_cached": run.cache.score(np.array(best["indices"])),
         "mounts": best["mounts"],
-        "timings": timings,
+        "timings": run.timings,
     }
     if out is not None:
         write_run(out, config_dict, result)
     return result
 
 
+def _bound(milp_entry: dict | None) -> dict | None:
+    """The MILP's bound facts (on the full objective), or None without a MILP."""
+    if milp_entry is None:
+        return None
+    b = dict(milp_entry.get("extra", {}).get("bound", {}))
+    return {"method": "milp", **{k: v for k, v in b.items() if k != "score"}}
+
+
+def _certificate(score: float, bound: dict | None, candidates: int, seconds: float, tol: float = 1e-6) -> dict:
+    """S, B, gap and proved: B only when the MILP gave a bound below 1 on the full objective."""
+    upper = None
+    if bound is not None and bound.get("objective") == "full" and bound.get("upper") is not None:
+        upper = max(float(bound["upper"]), score)  # a bound is never below a placement's score
+        if upper >= 1.0:
+            upper = None
+    gap = None if upper is None else max(0.0, (upper - score) / upper)
+    return {"objective": "full", "score": score, "bound": upper, "gap": gap,
+            "proved": bool(gap is not None and gap <= tol), "candidates": candidates, "seconds": seconds}
+
+
 def _refine_best(space, cache, evaluator, entries: dict, order: list, evaluations: int) -> dict | None:
-    """Refine the answer of best full score (and the best cached one when it differs); the better result."""
+    """Refine the answer of best full score (and the best body-aware one when it differs); the better result."""
     from .refine import RefineConfig, refine
 
     by_full = max(order, key=lambda m: entries[m]["score_full"])
@@ -262,10 +351,6 @@ def _refine_best(space, cache, evaluator, entries: dict, order: list, evaluation
         if best is None or entry["score_full"] > best["score_full"]:
             best = entry
     return best
-
-
-class _Placeholder:
-    """Stands in for the cache while the MILP's options are checked."""
 
 
 __all__ = ["Progress", "RunConfig", "run_optimize"]

@@ -1,0 +1,161 @@
+"""The coverage MILP's matrices, with pairwise shadow terms for the modelled sensor pairs.
+
+Variables: ``x[r]`` binary, a sensor on (type, element) row r (r = type * n + element); ``sum x`` over
+a type's rows = its number of slots. Cells with identical visibility columns and weight are merged
+into groups g of weight W_g, except the cells of a modelled shadow set, which stay cells of their
+own. For each group, ``y[g, p]`` in [0, 1] (p = 1..k) stands for "at least p chosen sensors see it":
+
+    sum_p y[g, p] <= sum_{r sees g} x[r] - sum_r u[r, g]
+    (or, where most rows see g, sum_p y[g, p] + sum_{r misses g} x[r] + sum_r u[r, g] <= k)
+
+Shadow terms, for each modelled ordered pair (a, b) with shadow set S_ab (cells b's body hides
+from a): ``z[a, b] >= x[a] + x[b] - 1`` and ``u[a, c] >= z[a, b]`` for c in S_ab, all continuous in
+[0, 1]. Maximising drives u to ``x[a] and (some modelled b beside it)``: exact for integral x on
+the modelled pairs. Pairs not modelled only leave cells counted, so the optimum is an upper bound of
+the body-aware score, and so of the full score, of every placement on the candidate set.
+
+The objective is ``max sum_g W_g sum_p w_p y[g, p]`` with w_p = lob(p) - lob(p - 1). lob is
+concave, so the w_p do not increase and y may stay continuous (for a non-concave metric, e.g.
+binary with threshold > 1, y is binary with y[g, p] >= y[g, p + 1]). Cells every row sees, and
+that no modelled shadow touches, are a constant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .cache import CoverageCache
+
+
+@dataclass(frozen=True, eq=False)
+class Program:
+    """The assembled MILP without separation rows."""
+
+    c: np.ndarray
+    """Objective (minimised): minus the weighted cell units."""
+    rows: sp.csr_matrix
+    """Coverage, shadow and type cardinality rows."""
+    lower: np.ndarray
+    """Row lower bounds."""
+    upper: np.ndarray
+    """Row upper bounds."""
+    integrality: np.ndarray
+    """1 for the binary x (and, for a non-concave metric, y), 0 for continuous y, z, u."""
+    n_x: int
+    """Number of x variables (T n)."""
+    constant: float
+    """Score of the always-seen cells that no modelled shadow touches."""
+    scale: float
+    """Score = -objective / scale + constant."""
+    groups: int
+    """Merged cell groups."""
+    shadow_terms: int
+    """(pair, cell) shadow entries modelled."""
+
+
+def _columns(cache: CoverageCache, split: np.ndarray):
+    """(T n, m) bool visibility of the cells that vary or that a shadow touches, their weights and cells."""
+    space = cache.space
+    n_cells = cache.cylinder.n_cells
+    rows = cache.packed.reshape(space.n_types * space.n, -1)
+    cells = np.union1d(np.flatnonzero(~cache.always & ~cache.never), split)
+    vis = np.unpackbits(rows, axis=1, count=n_cells, bitorder="little")[:, cells].astype(bool)
+    return vis, cache.cell_weight[cells], cells
+
+
+def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray]] = ()) -> Program:
+    """Assemble the coverage MILP of ``cache``'s space with the shadow terms of ``shadows``.
+
+    shadows : (a, b, cells) per modelled ordered pair: rows a, b and the flat cells b hides from a.
+    """
+    space, k = cache.space, cache.k
+    T, n = space.n_types, space.n
+    n_x = T * n
+    shadows = [(a, b, np.asarray(c, dtype=np.int64)) for a, b, c in shadows if len(c)]
+    split = np.unique(np.concatenate([c for _, _, c in shadows])) if shadows else np.zeros(0, np.int64)
+    vis, bit_weight, cells = _columns(cache, split)
+    # merge cells with the same column and weight; a shadowed cell stays its own group
+    own = np.zeros(len(cells), dtype=np.int64)
+    own[np.searchsorted(cells, split)] = np.arange(1, len(split) + 1)
+    weight_class = np.unique(bit_weight, return_inverse=True)[1].reshape(-1)
+    cols = np.packbits(vis.T, axis=1)
+    keyed = np.concatenate([weight_class[:, None].astype(np.int64), own[:, None], cols.astype(np.int64)], axis=1)
+    _, first, inverse = np.unique(keyed, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    group_weight = np.bincount(inverse, weights=bit_weight, minlength=len(first))
+    G = vis[:, first].T  # (g, T n) bool: who sees each group
+    g = len(first)
+    marg = cache.marginal
+    concave = bool(np.all(np.diff(marg) <= 1e-15) and np.all(marg >= 0))
+    scale = float(cache.cylinder.n_cells)  # a cell of the unweighted grid counts 1
+    # shadow variables: z per pair, u per (row, group) entry
+    entry_rows, entry_groups, entry_pair = [], [], []
+    for p, (a, b, c) in enumerate(shadows):
+        entry_rows.append(np.full(len(c), a))
+        entry_groups.append(inverse[np.searchsorted(cells, c)])
+        entry_pair.append(np.full(len(c), p))
+    if shadows:
+        er, eg, ep = (np.concatenate(v) for v in (entry_rows, entry_groups, entry_pair))
+        u_key, u_of_entry = np.unique(er * g + eg, return_inverse=True)
+        u_of_entry = u_of_entry.reshape(-1)
+    else:
+        er = eg = ep = u_key = u_of_entry = np.zeros(0, np.int64)
+    n_y, n_z, n_u = g * k, len(shadows), len(u_key)
+    n_var = n_x + n_y + n_z + n_u
+    c_obj = np.zeros(n_var)
+    c_obj[n_x:n_x + n_y] = -(group_weight[:, None] * marg[None, :]).ravel() * scale
+    seen = G.sum(axis=1)
+    complement = seen > n_x / 2
+    A_x = sp.csr_matrix(np.where(complement[:, None], ~G, G), dtype=np.float64)
+    A_x = sp.diags(np.where(complement, 1.0, -1.0)) @ A_x
+    A_y = sp.kron(sp.eye(g, format="csr"), sp.csr_matrix(np.ones((1, k))), format="csr")
+    A_u = sp.csr_matrix((np.ones(n_u), (u_key % g if n_u else u_key, np.arange(n_u))), shape=(g, n_u))
+    cover = sp.hstack([A_x, A_y, sp.csr_matrix((g, n_z)), A_u], format="csr")
+    blocks, lo, hi = [cover], [np.full(g, -np.inf)], [np.where(complement, float(k), 0.0)]
+    if n_z:
+        blocks.extend(_shadow_rows(shadows, ep, u_of_entry, n_x, n_y, n_var))
+        lo.extend([np.full(n_z, -1.0), np.zeros(len(ep))])
+        hi.extend([np.full(n_z, np.inf), np.full(len(ep), np.inf)])
+    if not concave and k > 1:  # y[g, p] >= y[g, p + 1]
+        d = sp.kron(sp.eye(g), sp.diags([np.ones(k - 1), -np.ones(k - 1)], [0, 1], shape=(k - 1, k)))
+        blocks.append(sp.hstack([sp.csr_matrix((d.shape[0], n_x)), d, sp.csr_matrix((d.shape[0], n_z + n_u))], format="csr"))
+        lo.append(np.zeros(d.shape[0]))
+        hi.append(np.full(d.shape[0], np.inf))
+    counts = np.bincount(space.slot_type, minlength=T).astype(float)
+    card = sp.csr_matrix((np.ones(n_x), (np.repeat(np.arange(T), n), np.arange(n_x))), shape=(T, n_var))
+    blocks.append(card)
+    lo.append(counts)
+    hi.append(counts)
+    if T > 1:  # one sensor per element at most
+        blocks.append(sp.hstack([sp.hstack([sp.eye(n)] * T), sp.csr_matrix((n, n_var - n_x))], format="csr"))
+        lo.append(np.full(n, -np.inf))
+        hi.append(np.ones(n))
+    A = sp.vstack(blocks, format="csr")
+    integrality = np.concatenate([np.ones(n_x), np.full(n_y, 0.0 if concave else 1.0), np.zeros(n_z + n_u)])
+    untouched = cache.always.copy()
+    untouched[split] = False
+    constant = float(cache.cell_weight[untouched].sum() * np.sum(marg))
+    return Program(c_obj, A, np.concatenate(lo), np.concatenate(hi), integrality, n_x, constant, scale, g, len(ep))
+
+
+def _shadow_rows(shadows, entry_pair, u_of_entry, n_x, n_y, n_var):
+    """z[a, b] - x[a] - x[b] >= -1 per pair, and u[a, c] - z[a, b] >= 0 per shadow entry."""
+    n_z = len(shadows)
+    a = np.array([s[0] for s in shadows])
+    b = np.array([s[1] for s in shadows])
+    zr = np.arange(n_z)
+    pair_rows = sp.csr_matrix((np.concatenate([np.ones(n_z), -np.ones(n_z), -np.ones(n_z)]),
+                               (np.concatenate([zr, zr, zr]), np.concatenate([n_x + n_y + zr, a, b]))),
+                              shape=(n_z, n_var))
+    m = len(entry_pair)
+    er = np.arange(m)
+    entry_rows = sp.csr_matrix((np.concatenate([np.ones(m), -np.ones(m)]),
+                                (np.concatenate([er, er]), np.concatenate([n_x + n_y + n_z + u_of_entry, n_x + n_y + entry_pair]))),
+                               shape=(m, n_var))
+    return [pair_rows, entry_rows]
+
+
+__all__ = ["Program", "build_program"]

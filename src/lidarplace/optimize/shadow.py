@@ -1,0 +1,318 @@
+"""Pair shadow sets: the cells that one sensor's body hides from another, computed lazily.
+
+For an ordered pair of elements (i, j), the shadow set S_ij is the set of cells that i sees on its
+own (the coverage cache's bit) but no longer sees when j's body stands beside it: every ray of i
+into the cell that the vehicle does not block is blocked by j's body. The body test is the
+evaluator's own (:func:`lidarplace.raycast.body_blocks`, the cylinder of ``body_diameter`` x
+``body_height`` centred on the optical centre), over the rays inside the body's angular window
+(the same window as :func:`lidarplace.raycast.shadowed_rays`, here for explicit pairs, many at
+once: that function merges the bodies, and a pair's own set is what is needed).
+
+A ray whose wall hit lies within a hair (``_EDGE``) of a cell edge counts for both cells, so a
+float32 kernel that puts it in the neighbour never sees a cell that this module calls hidden: a
+shadow set errs only towards too few cells, so the score built from it stays an upper bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..lidar import LidarModel
+from ..occupancy import Cylinder, wall_hits
+from ..raycast import RayCaster, body_blocks
+
+_EDGE = 1e-4
+"""Metres on the wall: a hit this close to a cell edge counts for both cells (float32 kernels)."""
+
+_RAY_CHUNK = 1_500_000
+"""Candidate rays tested per block (bounds memory: about 200 bytes a ray)."""
+
+
+
+def _grid(model: LidarModel):
+    el = np.deg2rad(model.elevation_angles())
+    az = np.deg2rad(model.azimuth_angles())
+    full_circle = model.horizontal_fov >= 360.0
+    step = (2 * np.pi if full_circle else np.deg2rad(model.horizontal_fov)) / len(az)
+    return el, az, full_circle, step
+
+
+def body_windows(model: LidarModel, pos_s, rot_s, pos_b, radius_b, half_b):
+    """The rays of each shooter that can meet its pair's body (the window of :func:`raycast.shadowed_rays`).
+
+    Returns (c0, c1, q0, nq) per pair: channels c0 <= c < c1, azimuths q0 <= q < q0 + nq (mod n_az).
+    """
+    el, az, full_circle, step = _grid(model)
+    n_ch, n_az = len(el), len(az)
+    v = np.einsum("pji,pj->pi", rot_s, pos_b - pos_s)  # body centre in the shooter's frame
+    dist = np.linalg.norm(v, axis=1)
+    bound = np.hypot(radius_b, half_b)
+    overlap = dist <= bound * 1.001
+    safe = np.where(overlap, 1.0, dist)
+    alpha = np.arcsin(np.minimum(bound / safe, 1.0)) + 1e-6
+    el_c = np.arcsin(np.clip(v[:, 2] / safe, -1.0, 1.0))
+    c0 = np.where(overlap, 0, np.searchsorted(el, el_c - alpha, side="left"))
+    c1 = np.where(overlap, n_ch, np.searchsorted(el, el_c + alpha, side="right"))
+    reach = np.abs(el_c) + alpha
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spread = np.where(reach < np.pi / 2, np.sin(alpha) / np.cos(reach), 2.0)
+    whole = overlap | (spread >= 1.0)
+    half = np.arcsin(np.minimum(spread, 1.0)) + 1e-6
+    az_c = np.arctan2(v[:, 1], v[:, 0])
+    az_c = np.mod(az_c - az[0], 2 * np.pi) if full_circle else np.mod(az_c + np.pi, 2 * np.pi) - np.pi - az[0]
+    q0 = np.where(whole, 0, np.ceil((az_c - half) / step)).astype(np.int64)
+    nq = np.clip(np.where(whole, n_az, np.floor((az_c + half) / step).astype(np.int64) - q0 + 1), 0, n_az)
+    return c0.astype(np.int64), np.maximum(c1, c0).astype(np.int64), q0, nq
+
+
+def widen(model: LidarModel, windows, delta):
+    """Windows grown to every ray within ``delta`` (P,) radians of a ray inside them."""
+    el, az, full_circle, step = _grid(model)
+    n_ch, n_az = len(el), len(az)
+    c0, c1, q0, nq = windows
+    lo = el[np.minimum(c0, n_ch - 1)] - delta
+    hi = el[np.clip(c1 - 1, 0, n_ch - 1)] + delta
+    c0w = np.searchsorted(el, lo, side="left")
+    c1w = np.searchsorted(el, hi, side="right")
+    top = np.minimum(np.maximum(np.abs(lo), np.abs(hi)), np.pi / 2)
+    # two rays within delta: 1 - cos(dq) <= (1 - cos(delta)) / cos(e)^2, e the larger |elevation|
+    with np.errstate(divide="ignore", invalid="ignore"):
+        arg = 1 - (1 - np.cos(delta)) / np.cos(top) ** 2
+    whole = ~(arg > -1) | (nq >= n_az)
+    m = np.ceil(np.arccos(np.clip(arg, -1, 1)) / step).astype(np.int64) + 1
+    q0w = np.where(whole, 0, q0 - m)
+    nqw = np.where(whole, n_az, np.minimum(nq + 2 * m, n_az))
+    return c0w.astype(np.int64), c1w.astype(np.int64), q0w, nqw
+
+
+def enumerate_rays(model: LidarModel, windows, select: np.ndarray):
+    """(pair, ray) of every ray inside the windows of the pairs ``select`` (local ray indices)."""
+    n_az = model.n_azimuth
+    full_circle = model.horizontal_fov >= 360.0
+    c0, c1, q0, nq = (w[select] for w in windows)
+    nq = np.where(c1 > c0, nq, 0)
+    counts = (c1 - c0) * nq
+    at = np.repeat(np.arange(len(select)), counts)
+    offset = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    channel = c0[at] + offset // nq[at]
+    q = q0[at] + offset % nq[at]
+    pair = select[at]
+    if full_circle:
+        q = np.mod(q, n_az)
+    else:
+        inside = (q >= 0) & (q < n_az)
+        pair, channel, q = pair[inside], channel[inside], q[inside]
+    return pair.astype(np.int64), (channel * n_az + q).astype(np.int64)
+
+
+def _chunks(counts: np.ndarray, size: int):
+    """Consecutive index blocks whose counts sum to about ``size`` at most (one item at least)."""
+    ends = np.cumsum(counts)
+    start = 0
+    while start < len(counts):
+        base = ends[start - 1] if start else 0
+        stop = max(start + 1, int(np.searchsorted(ends, base + size, "right")))
+        yield np.arange(start, stop)
+        start = stop
+
+
+def pair_blocked_rays(model: LidarModel, pos_s, rot_s, pos_b, rot_b, radius_b, half_b):
+    """Rays of shooters (all of ``model``) blocked by one body each, for P explicit pairs.
+
+    pos_s, pos_b : (P, 3) float64 optical centres, metres; rot_s, rot_b : (P, 3, 3) body-to-vehicle;
+    radius_b, half_b : (P,) the body's radius and half height. Returns (pair, ray) int64 arrays
+    (``ray`` the local index ``channel * n_az + q``) and the windows searched.
+    """
+    windows = body_windows(model, pos_s, rot_s, pos_b, radius_b, half_b)
+    counts = (windows[1] - windows[0]) * windows[3]
+    pairs, rays = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for sel in _chunks(counts, _RAY_CHUNK):
+        pair, local = enumerate_rays(model, windows, sel)
+        d = np.einsum("pij,pj->pi", rot_s[pair], model.directions()[local])
+        ob = np.einsum("pji,pj->pi", rot_b[pair], pos_s[pair] - pos_b[pair])  # into the body's frame
+        db = np.einsum("pji,pj->pi", rot_b[pair], d)
+        hit = body_blocks(ob, db, np.inf, np.zeros(3), np.eye(3), radius_b[pair], half_b[pair])
+        pairs.append(pair[hit])
+        rays.append(local[hit])
+    return np.concatenate(pairs), np.concatenate(rays), windows
+
+
+def wall_cells(model: LidarModel, cylinder: Cylinder, pos, rot, rays):
+    """Where rays (local indices) from sensors at ``pos`` (m, 3), turned by ``rot`` (m, 3, 3), meet the wall.
+
+    Returns cells (m, 5) int64 (the own cell, then the cells across an edge within ``_EDGE``, or the
+    own cell again: a hit on an edge counts for both), valid (m,) bool, t (m,) metres, d (m, 3).
+    """
+    d = np.einsum("pij,pj->pi", rot, model.directions()[rays])
+    t, cell, valid = wall_hits(pos, d, cylinder, model.range)
+    n_a, n_h = cylinder.shape
+    p = pos + np.where(valid, t, 0.0)[:, None] * d
+    fa = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * np.pi) / (2 * np.pi) * n_a
+    fh = p[:, 2] / cylinder.height * n_h
+    ia, ih = cell // n_h, cell % n_h
+    tol_a, tol_h = _EDGE / cylinder.radius / (2 * np.pi) * n_a, _EDGE / cylinder.height * n_h
+    out = [cell]
+    for side in (-1, 1):
+        near_a = np.abs(fa - (np.floor(fa) + (side > 0))) < tol_a
+        out.append(np.where(near_a, np.mod(ia + side, n_a) * n_h + ih, cell))
+        other = ih + side
+        near_h = (np.abs(fh - (np.floor(fh) + (side > 0))) < tol_h) & (other >= 0) & (other < n_h)
+        out.append(np.where(near_h, ia * n_h + other, cell))
+    return np.stack(out, axis=1), valid, t, d
+
+
+def _member(values: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
+    """(m,) bool: which ``values`` are in ``sorted_keys`` (sorted, unique)."""
+    if len(sorted_keys) == 0:
+        return np.zeros(len(values), dtype=bool)
+    at = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
+    return sorted_keys[at] == values
+
+
+class PairShadows:
+    """Lazily computed shadow sets of element pairs, stored sparsely (cells as uint16 / int32).
+
+    space : the search space; alone : (T n, C) packed-bit lookup ``seen(row, cells)`` of each
+    (type, element) row on its own (the coverage cache); caster : the vehicle's ray caster.
+    Rows are ``type * n + element``.
+    """
+
+    def __init__(self, space, cylinder: Cylinder, seen, caster: RayCaster):
+        self.space = space
+        self.cylinder = cylinder
+        self._seen = seen
+        self.caster = caster
+        self._index: dict[int, int] = {}
+        self._start = np.zeros(1024, dtype=np.int64)
+        self._len = np.zeros(1024, dtype=np.int64)
+        self._cells = np.zeros(1 << 16, dtype=np.int32)
+        self._used = 0
+        self.pairs_computed = 0
+        self.seconds = 0.0
+        rows = space.n_types * space.n
+        self.n_rows = rows
+        slot_of_type = [int(np.flatnonzero(space.slot_type == t)[0]) for t in range(space.n_types)]
+        mounts = [space.mount(r % space.n, slot_of_type[r // space.n]) for r in range(rows)] if rows <= 200_000 else None
+        self._pos = np.array([m.position for m in mounts])
+        self._rot = np.array([m.rotation() for m in mounts])
+
+    def _model(self, row: int) -> LidarModel:
+        return self.space.model_types[row // self.space.n]
+
+    def ids(self, keys: np.ndarray) -> np.ndarray:
+        """(m,) int64 pair keys ``shooter * rows + body`` -> ids into the store, computing unknown ones."""
+        keys = np.asarray(keys, dtype=np.int64).ravel()
+        index = self._index
+        ids = np.fromiter((index.get(k, -1) for k in keys.tolist()), dtype=np.int64, count=len(keys))
+        missing = np.unique(keys[ids < 0])
+        if len(missing):
+            self._compute(missing)
+            ids = np.fromiter((index[k] for k in keys.tolist()), dtype=np.int64, count=len(keys))
+        return ids
+
+    def cells_of(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(owner, cell): the cells of the pairs ``ids`` (m,), ``owner`` the position in ``ids``."""
+        lengths = self._len[ids]
+        total = int(lengths.sum())
+        owner = np.repeat(np.arange(len(ids)), lengths)
+        offset = np.arange(total) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+        return owner, self._cells[self._start[ids][owner] + offset]
+
+    def shadow(self, shooter: int, body: int) -> np.ndarray:
+        """(m,) int64 flat cells that ``body``'s sensor hides from ``shooter``'s (rows)."""
+        i = self.ids(np.array([shooter * self.n_rows + body]))
+        return self.cells_of(i)[1].astype(np.int64)
+
+    # --- computing ------------------------------------------------------------------------
+
+    def _store(self, keys: np.ndarray, owner: np.ndarray, cells: np.ndarray) -> None:
+        n_new = len(keys)
+        first = len(self._index)
+        need = first + n_new
+        if need > len(self._start):
+            size = max(need, 2 * len(self._start))
+            self._start = np.resize(self._start, size)
+            self._len = np.resize(self._len, size)
+        counts = np.bincount(owner, minlength=n_new)
+        if self._used + len(cells) > len(self._cells):
+            self._cells = np.resize(self._cells, max(self._used + len(cells), 2 * len(self._cells)))
+        order = np.argsort(owner, kind="stable")
+        self._cells[self._used:self._used + len(cells)] = cells[order]
+        self._start[first:need] = self._used + np.cumsum(counts) - counts
+        self._len[first:need] = counts
+        self._used += len(cells)
+        for n, key in enumerate(keys.tolist()):
+            self._index[key] = first + n
+
+    def _compute(self, keys: np.ndarray) -> None:
+        import time
+
+        t0 = time.perf_counter()
+        rows = self.n_rows
+        shooters, bodies = keys // rows, keys % rows
+        owners, cells = [], []
+        for t in range(self.space.n_types):  # shooters of one model at a time
+            sel = np.flatnonzero(shooters // self.space.n == t)
+            if len(sel):
+                o, c = self._compute_model(self.space.model_types[t], shooters[sel], bodies[sel])
+                owners.append(sel[o])
+                cells.append(c)
+        owner = np.concatenate(owners) if owners else np.zeros(0, np.int64)
+        cell = np.concatenate(cells) if cells else np.zeros(0, np.int64)
+        self._store(keys, owner, cell.astype(np.int32))
+        self.pairs_computed += len(keys)
+        self.seconds += time.perf_counter() - t0
+
+    def _compute_model(self, model: LidarModel, shooters: np.ndarray, bodies: np.ndarray):
+        """(pair, cell) of the hidden cells of the pairs (shooters[p], bodies[p]), all of shooter ``model``.
+
+        1. the rays of the shooter that the body blocks; 2. their cells that the shooter sees on its
+        own are the candidates; 3. every other ray of the shooter that can land in a candidate cell
+        (the windows widened by a cell's angular size) is cast against the vehicle: a candidate
+        that one of them reaches is not hidden.
+        """
+        body_model = [self._model(int(b)) for b in bodies]
+        radius = np.array([m.body_diameter / 2 for m in body_model])
+        half = np.array([m.body_height / 2 for m in body_model])
+        pos_s, rot_s = self._pos[shooters], self._rot[shooters]
+        pair, ray, windows = pair_blocked_rays(model, pos_s, rot_s, self._pos[bodies], self._rot[bodies], radius, half)
+        empty = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        if len(pair) == 0:
+            return empty
+        n_rays, C = model.n_rays, self.cylinder.n_cells
+        blocked = np.unique(pair * n_rays + ray)
+        cells, valid, _, _ = wall_cells(model, self.cylinder, pos_s[pair], rot_s[pair], ray)
+        p, c = pair[valid], cells[valid, 0]
+        keep = self._seen(shooters[p], c)
+        cand = np.unique(p[keep] * C + c[keep])
+        if len(cand) == 0:
+            return empty
+        with_cand = np.unique(cand // C)
+        # the largest angle between two rays into one cell, from where the shooter stands
+        rho = np.hypot(pos_s[:, 0], pos_s[:, 1])
+        size = np.hypot(2 * np.pi * self.cylinder.radius / self.cylinder.n_azimuth,
+                        self.cylinder.height / self.cylinder.n_height) * 1.01
+        delta = 2 * np.arcsin(np.minimum(1.0, size / (2 * np.maximum(self.cylinder.radius - rho, 1e-3)))) + 1e-6
+        wide = widen(model, windows, delta)
+        counts = (wide[1] - wide[0]) * wide[3]
+        is_open = np.zeros(len(cand), dtype=bool)
+        for sel in _chunks(counts[with_cand], _RAY_CHUNK):
+            ep, er = enumerate_rays(model, wide, with_cand[sel])
+            free = ~_member(ep * n_rays + er, blocked)
+            ep, er = ep[free], er[free]
+            cells, valid, t, d = wall_cells(model, self.cylinder, pos_s[ep], rot_s[ep], er)
+            hit_cand = np.full(len(ep), -1, dtype=np.int64)
+            for v in range(cells.shape[1]):
+                key = ep * C + cells[:, v]
+                inside = valid & _member(key, cand) & (hit_cand < 0)
+                hit_cand[inside] = np.searchsorted(cand, key[inside])
+            use = hit_cand >= 0
+            if not use.any():
+                continue
+            reach = ~self.caster.occluded(pos_s[ep[use]], d[use], t[use])
+            is_open[hit_cand[use][reach]] = True
+        lost = cand[~is_open]
+        return lost // C, lost % C
+
+
+__all__ = ["PairShadows", "body_windows", "pair_blocked_rays", "wall_cells"]
