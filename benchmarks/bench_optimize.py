@@ -1,5 +1,6 @@
-"""Optimizers: cached evaluations per second beside full ones, and k = 4 on a 100k-triangle vehicle
-end to end (candidates, cache, method) against the MILP bound."""
+"""Optimizers: cached evaluations per second beside full ones, k = 4 on a 100k-triangle vehicle end to
+end (candidates, cache, method) against the MILP bound, and the certified gap on the full objective
+(the sensors' bodies counted) with its time, cache included."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import time
 import numpy as np
 
 from lidarplace.evaluate import Evaluator
-from lidarplace.optimize import CoverageCache, SearchSpace, SpaceConfig, optimize
+from lidarplace.optimize import CoverageCache, RunConfig, SearchSpace, SpaceConfig, optimize, run_optimize
 from lidarplace.vehicle import Vehicle
 
 from .common import ellipsoid_car, shared_meshes
@@ -40,13 +41,13 @@ def _end_to_end(report, label: str, vehicle: Vehicle, k: int = 4, spacing: float
     report(f"{label}: {space.n} roof candidates at {spacing} m", t_space, "s")
     report(f"{label}: coverage cache ({space.n} casts)", t_cache, "s")
     report(f"{label}: per candidate", t_cache / space.n * 1e3, "ms")
-    milp = optimize(space, "milp", seed=0, cache=cache, full=False)
+    milp = optimize(space, "milp", seed=0, cache=cache, full=False, bodies=False)
     bound = milp.extra["bound"]
     upper = bound["upper"]
     report(f"{label}: MILP (optimal={bound['optimal']}, {bound['groups']} cell groups)", milp.seconds, "s")
-    report(f"{label}: MILP gap to its bound", 100 * (upper - milp.score) / upper, "%")
+    report(f"{label}: MILP gap to its bound (cached objective, bodies left out)", 100 * (upper - milp.score) / upper, "%")
     for method, budget in (("greedy", None), ("ga", 20_000), ("cmaes", 20_000), ("random", 20_000)):
-        r = optimize(space, method, budget=budget, seed=0, cache=cache, full=False)
+        r = optimize(space, method, budget=budget, seed=0, cache=cache, full=False, bodies=False)
         total = t_space + t_cache + r.seconds
         gap = 100 * (upper - r.score) / upper
         report(f"{label}: {method} gap to MILP bound", gap, "%", target=0.5 if method in ("greedy", "ga") else None)
@@ -61,6 +62,45 @@ def _end_to_end(report, label: str, vehicle: Vehicle, k: int = 4, spacing: float
     report(f"{label}: MILP answer cached -> full score", refined.start_full, "", None)
     report(f"{label}: refined full score ({refined.evaluations} full evaluations)", refined.score_full, "")
     report(f"{label}: refinement time", refined.seconds, "s")
+
+
+def _certified(report, label: str, vehicle: Vehicle, methods=("greedy", "milp"), k: int = 4,
+               seconds: float = 45.0) -> None:
+    """The user's run: body-aware methods, refinement, MILP rounds; its gap on the full objective."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    config = RunConfig(vehicle=vehicle.name, space=SpaceConfig(k=k), methods=methods, layouts=(),
+                       options={"milp": {"time_limit": seconds}})
+    result = run_optimize(config, vehicle=vehicle)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    cert = result["certificate"]
+    gap = float("nan") if cert["gap"] is None else 100 * cert["gap"]
+    report(f"{label}: k = {k} full score of the answer ({result['best']['method']})", cert["score"], "")
+    report(f"{label}: certified gap on the full objective ({'proved' if cert['proved'] else 'not proved'})",
+           gap, "%", target=0.5)
+    report(f"{label}: certified run, wall time incl. candidates + cache", wall, "s", target=60.0)
+    report(f"{label}: certified run, CPU time of this process", cpu, "s")
+    report(f"{label}: pair shadow sets computed ({result['cache']['pairs_computed']})", result["cache"]["pair_seconds"], "s")
+
+
+def _joint_shadows(report, label: str, vehicle: Vehicle, sets: int = 100, k: int = 4) -> None:
+    """How often a cell is hidden by two bodies together but by neither alone, on random placements."""
+    from lidarplace.optimize import BodyCache, full_evaluator, joint_shadows
+
+    space = SearchSpace(vehicle, SpaceConfig(k=k, spacing=0.1))
+    cache = CoverageCache.build(space)
+    ev = full_evaluator(space, cache)
+    body = BodyCache(cache, ev.caster)
+    rng = np.random.default_rng(0)
+    hit, cells, gaps = 0, 0, []
+    for x in space.random_solutions(rng, sets):
+        full = ev.evaluate(space.mounts(x), check=False)
+        facts = joint_shadows(body, x, full.visibility)
+        hit += facts["joint"] > 0
+        cells += facts["joint_cells"]
+        gaps.append(body.score(x) - full.score)
+    report(f"{label}: random k = {k} sets with a jointly shadowed cell", 100 * hit / sets, "%")
+    report(f"{label}: jointly shadowed cells per set (of {cache.cylinder.n_cells})", cells / sets, "")
+    report(f"{label}: body-aware minus full score, largest", max(gaps), "")
 
 
 def run(report) -> None:
@@ -87,3 +127,12 @@ def run(report) -> None:
         row = next((r for r in rows if r["label"] == "pickup"), rows[0])
         v = import_mesh(root / row["path"], scale=float(row["scale_to_m"]), up=row["up_axis"], forward="+" + row["length_axis"])
         _end_to_end(report, f"{row['label']} ({len(v.faces)} tri)", v)
+        _joint_shadows(report, f"{row['label']}", v)
+        mkz = next((r for r in rows if r["path"].endswith("mkz_17/body.dae")), None)
+        if mkz is not None:
+            m = import_mesh(root / mkz["path"], scale=float(mkz["scale_to_m"]), up=mkz["up_axis"],
+                            forward="+" + mkz["length_axis"])
+            _joint_shadows(report, "MKZ body", m)
+            _certified(report, f"MKZ body ({len(m.faces)} tri)", m)
+    else:
+        _certified(report, f"ellipsoid car ({len(car.faces)} tri)", car)

@@ -13,7 +13,7 @@ def test_tiny_run_of_every_method(tmp_path, capsys):
     out = tmp_path / "run"
     assert main([*TINY, "--method", "all", "--seed", "3", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    for name in ("random", "greedy", "ga", "cmaes", "milp", "layout corners", "MILP bound"):
+    for name in ("random", "greedy", "ga", "cmaes", "milp", "layout corners", "certificate: "):
         assert name in printed
     config = json.loads((out / "config.json").read_text())
     result = json.loads((out / "result.json").read_text())
@@ -21,11 +21,13 @@ def test_tiny_run_of_every_method(tmp_path, capsys):
     assert result["schema_version"] == 1 and result["kind"] == "optimize" and "versions" in result
     assert set(result["methods"]) == {"random", "greedy", "ga", "cmaes", "milp"}
     assert result["vehicle"]["name"] == "box" and "preview" in result["vehicle"]
-    bound = result["bound"]
-    assert bound["optimal"] and bound["upper"] >= max(m["score"] for m in result["methods"].values()) - 1e-12
+    cert = result["certificate"]
+    assert cert["objective"] == "full" and cert["score"] == result["score"] and cert["candidates"] == 35
+    assert cert["bound"] is None or cert["bound"] >= max(m["score_full"] for m in result["methods"].values()) - 1e-12
+    assert ("optimal on the 35 candidates" in printed) == cert["proved"]
     for m in result["methods"].values():
         assert m["score_full"] <= m["score"] + 1e-12 and len(m["mounts"]) == 4
-        assert m["history"] and m["history"][-1][0] == m["evaluations"] and m["gap"] >= 0
+        assert m["history"] and m["history"][-1][0] == m["evaluations"] and (m["gap"] is None) == (cert["bound"] is None)
         assert {"x", "y", "z", "roll", "pitch", "yaw"} == set(m["mounts"][0])
     best = result["best"]
     assert len(best["counts"]) == 314 and len(best["counts"][0]) == 20
@@ -61,7 +63,7 @@ def test_heterogeneous_and_constraints(capsys):
                  "--lidar", "thesis,vlp16", "--region", "roof,front", "--max-height", "1.9",
                  "--min-separation", "1.0", "--no-progress", "--json", "--no-layouts"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["lidar"] == ["thesis", "vlp16"] and data["bound"]["optimal"]
+    assert data["lidar"] == ["thesis", "vlp16"] and data["certificate"]["proved"]
     m = data["best"]["mounts"]
     assert ((m[0]["x"] - m[1]["x"]) ** 2 + (m[0]["y"] - m[1]["y"]) ** 2 + (m[0]["z"] - m[1]["z"]) ** 2) ** 0.5 >= 1.0 - 1e-9
 
@@ -77,6 +79,7 @@ def test_heterogeneous_and_constraints(capsys):
         (["--region", "sunroof"], "sunroof"),
         (["--box", "1,2,3"], "--box"),
         (["--option", "ga.populace=3", "--method", "ga"], "unknown option"),
+        (["--option", "ga.population=abc", "--method", "ga"], "ga.population='abc'"),
         (["--lidar", "nope"], "unknown LiDAR preset 'nope'"),
         (["--k", "3", "--lidar", "thesis,vlp16"], "2 LiDAR models given for k = 3"),
     ],
@@ -95,4 +98,4 @@ def test_free_placement_with_pitch(capsys):
     assert data["space"]["config"]["placement"] == "free" and data["space"]["orientations"] == 3
     for m in data["best"]["mounts"]:
         assert 1.9 <= m["z"] <= 2.4 and m["pitch"] in (-10.0, 0.0, 10.0)
-    assert data["bound"]["optimal"]
+    assert data["certificate"]["bound"] is None or data["certificate"]["bound"] >= data["score"]

@@ -44,5 +44,8 @@ def test_shapes_for_other_k():
 def test_layouts_score_below_the_corners(roof):
     cache = CoverageCache.build(roof)
     scores = {name: cache.score(idx) for name, idx in layouts(roof).items()}
-    assert scores["corners"] == pytest.approx(0.964841, abs=1e-5)
+    # the corners' cached score, recomputed by hand in NumPy from the four sensors' own views
+    vis = cache.visibility(layout_indices(roof, "corners"))
+    m = vis.sum(axis=0)
+    assert scores["corners"] == pytest.approx(float(np.where(m > 0, (2 - 0.5 ** (m - 1.0)) / 1.875, 0).mean()), abs=1e-12)
     assert max(v for k, v in scores.items() if k != "corners") < scores["corners"]

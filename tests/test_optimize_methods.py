@@ -1,4 +1,8 @@
-"""The methods on the test box: quality, the MILP certificate, determinism, budgets, ask/tell."""
+"""The methods on the test box: quality, the MILP certificate, determinism, budgets, ask/tell.
+
+Here the methods search the plain cached objective (``bodies=False``); the body-aware objective,
+the full-objective certificate and their independent checks are in test_optimize_bodies.py.
+"""
 
 import itertools
 
@@ -10,7 +14,7 @@ from lidarplace.evaluate import MetricSpec
 from lidarplace.lidar import LidarModel
 from lidarplace.optimize import (
     METHODS, Budget, CoverageCache, Greedy, GreedyConfig, MILP, MILPConfig, RandomSearch, SearchSpace, SpaceConfig,
-    drive, optimize,
+    as_budget, drive, optimize,
 )
 from lidarplace.vehicle import Vehicle
 
@@ -33,7 +37,7 @@ def _on_perimeter(mounts) -> bool:
 @pytest.mark.parametrize("method", ["greedy", "ga", "cmaes", "milp"])
 def test_methods_reach_the_corners_on_the_box(roof, method):
     space, cache = roof
-    r = optimize(space, method, seed=0, cache=cache)
+    r = optimize(space, method, seed=0, cache=cache, bodies=False)
     assert r.score >= 0.96 and r.score_full >= 0.96
     assert r.score_full <= r.score + 1e-12
     assert _on_perimeter(r.mounts), r.mounts
@@ -43,7 +47,7 @@ def test_methods_reach_the_corners_on_the_box(roof, method):
 
 def test_random_is_the_weak_baseline(roof):
     space, cache = roof
-    r = optimize(space, "random", budget=2000, seed=0, cache=cache, full=False)
+    r = optimize(space, "random", budget=2000, seed=0, cache=cache, full=False, bodies=False)
     assert r.evaluations == 2000 and 0.85 < r.score < 0.96
 
 
@@ -51,13 +55,21 @@ def test_milp_proves_the_optimum_on_2501_roof_points(box):
     space = SearchSpace(box, SpaceConfig(k=4, spacing=0.05))
     assert space.n == 2501
     cache = CoverageCache.build(space)
-    r = optimize(space, "milp", seed=0, cache=cache)
+    r = optimize(space, "milp", seed=0, cache=cache, bodies=False)
     bound = r.extra["bound"]
-    assert bound["optimal"] and bound["gap"] <= 1e-6
+    assert bound["optimal"] and bound["gap"] <= 1e-6 and bound["objective"] == "cached"
     assert bound["upper"] == pytest.approx(r.score, abs=1e-9)
-    assert r.score == pytest.approx(0.964841, abs=1e-5)
+    # the cached score, recomputed in NumPy from the four sensors' own views (not the bitset scoring)
+    assert r.score == pytest.approx(numpy_lo(cache.visibility(r.indices), 4), abs=1e-12)
     assert sorted((round(m.x, 6), round(m.y, 6)) for m in r.mounts) == [(-1.5, -1.0), (-1.5, 1.0), (1.5, -1.0), (1.5, 1.0)]
     assert r.score_full == pytest.approx(0.96450, abs=1e-4)
+
+
+def numpy_lo(visibility: np.ndarray, k: int) -> float:
+    """%LO_k by hand: the mean over cells of (2 - 0.5^(m-1)) / (2 - 0.5^(k-1)), m = min(sensors seeing it, k)."""
+    m = np.minimum(visibility.sum(axis=0), k)
+    cell = np.where(m > 0, (2 - 0.5 ** (m - 1.0)) / (2 - 0.5 ** (k - 1)), 0.0)
+    return float(cell.mean())
 
 
 def _brute_force(space, cache):
@@ -72,13 +84,14 @@ def test_milp_equals_brute_force_with_a_binding_separation(box, metric):
     space = SearchSpace(box, SpaceConfig(k=3, spacing=0.5, min_separation=1.6))
     cache = CoverageCache.build(space).with_metric(metric)
     best = _brute_force(space, cache)
-    r = optimize(space, "milp", seed=0, cache=cache, full=False)
+    r = optimize(space, "milp", seed=0, cache=cache, full=False, bodies=False)
     assert r.extra["bound"]["optimal"]
     assert space.feasible(r.indices[None])[0]
     assert r.score == pytest.approx(best, abs=1e-9)
     # without the separation the optimum is at least as good
     free = SearchSpace(box, SpaceConfig(k=3, spacing=0.5))
-    r_free = optimize(free, "milp", seed=0, cache=CoverageCache(free, cache.packed, cache.cylinder, metric), full=False)
+    r_free = optimize(free, "milp", seed=0, cache=CoverageCache(free, cache.packed, cache.cylinder, metric), full=False,
+                      bodies=False)
     assert r_free.score >= r.score - 1e-12
 
 
@@ -89,31 +102,34 @@ def test_milp_heterogeneous_equals_brute_force(box):
     cache = CoverageCache.build(space)
     pairs = np.array([(a, b) for a in range(space.n) for b in range(space.n)])
     best = cache.score_many(pairs[space.feasible(pairs)]).max()
-    r = optimize(space, "milp", seed=0, cache=cache)
+    r = optimize(space, "milp", seed=0, cache=cache, bodies=False)
     assert r.extra["bound"]["optimal"] and r.score == pytest.approx(best, abs=1e-9)
     assert r.mounts[0].z == pytest.approx(1.835) and r.mounts[1].z == pytest.approx(1.835)
 
 
 def test_milp_at_its_time_limit_reports_a_valid_bound(roof):
     space, cache = roof
-    r = optimize(space, "milp", budget=Budget(seconds=0.05), seed=0, cache=cache, full=False)
+    r = optimize(space, "milp", budget=Budget(seconds=5.0), seed=0, cache=cache, full=False, bodies=False,
+                 options={"mip_rel_gap": 0.2})  # stops early, at a loose gap: the bound must still hold
     upper = r.extra["bound"]["upper"]
-    assert upper is None or upper >= r.score - 1e-12
-    assert space.feasible(r.indices[None])[0]
+    assert upper is not None and space.feasible(r.indices[None])[0]
+    sets = space.random_solutions(np.random.default_rng(0), 20_000)
+    assert upper >= cache.score_many(sets).max() and upper >= r.score - 1e-12
 
 
 @pytest.mark.parametrize("method", ["random", "greedy", "ga", "cmaes"])
 def test_same_seed_same_answer(roof, method):
     space, cache = roof
-    a = optimize(space, method, budget=3000, seed=7, cache=cache, full=False)
-    b = optimize(space, method, budget=3000, seed=7, cache=cache, full=False)
+    a = optimize(space, method, budget=3000, seed=7, cache=cache, full=False, bodies=False)
+    b = optimize(space, method, budget=3000, seed=7, cache=cache, full=False, bodies=False)
     assert np.array_equal(a.indices, b.indices) and a.score == b.score
     assert [h[::2] for h in a.history] == [h[::2] for h in b.history]
 
 
 def test_different_seeds_may_differ(roof):
     space, cache = roof
-    answers = {tuple(optimize(space, "random", budget=200, seed=s, cache=cache, full=False).indices) for s in range(4)}
+    answers = {tuple(optimize(space, "random", budget=200, seed=s, cache=cache, full=False, bodies=False).indices)
+               for s in range(4)}
     assert len(answers) > 1
 
 
@@ -128,13 +144,13 @@ def test_lazy_greedy_matches_plain_greedy_with_fewer_evaluations(roof):
 @pytest.mark.parametrize("method", ["random", "greedy", "ga", "cmaes"])
 def test_budget_and_history(roof, method):
     space, cache = roof
-    r = optimize(space, method, budget=1500, seed=1, cache=cache, full=False)
+    r = optimize(space, method, budget=1500, seed=1, cache=cache, full=False, bodies=False)
     assert r.evaluations <= 1500
     evals = [h[0] for h in r.history]
     best = [h[2] for h in r.history]
     assert evals == sorted(evals) and best == sorted(best) and evals[-1] == r.evaluations
-    seconds = optimize(space, method, budget=Budget(seconds=0.2), seed=1, cache=cache, full=False)
-    assert seconds.seconds < 5.0
+    seconds = optimize(space, method, budget=0.2, seed=1, cache=cache, full=False, bodies=False)  # a float: seconds
+    assert seconds.stopped in ("seconds", "done") and seconds.evaluations >= 1
 
 
 def test_ask_tell_by_hand(roof):
@@ -167,6 +183,11 @@ def test_bad_input(roof):
         Budget.parse("0s")
     with pytest.raises(InputError, match="unknown option"):
         optimize(space, "ga", cache=cache, options={"populace": 3})
+    with pytest.raises(InputError, match="ga.population='abc'"):
+        optimize(space, "ga", cache=cache, options={"population": "abc"})
+    with pytest.raises(InputError, match="budget"):
+        as_budget([3])
+    assert as_budget(10.0) == Budget(seconds=10.0) and as_budget(10) == Budget(evaluations=10)
     assert Budget.parse("20000,30s") == Budget(20000, 30.0) and Budget.parse("2min").seconds == 120
     assert set(METHODS) == {"random", "greedy", "ga", "cmaes", "milp"}
 

@@ -30,8 +30,8 @@ def test_bound_holds_and_greedy_and_ga_come_within_one_percent(vehicle, cache, k
     space = SearchSpace(vehicle, SpaceConfig(k=k, spacing=0.1))
     c = CoverageCache(space, cache.packed, cache.cylinder)
     budgets = {"random": 2000, "greedy": None, "ga": 6000, "cmaes": 6000}
-    scores = {m: optimize(space, m, budget=b, seed=0, cache=c, full=False).score for m, b in budgets.items()}
-    milp = optimize(space, "milp", seed=0, cache=c, full=False)
+    scores = {m: optimize(space, m, budget=b, seed=0, cache=c, full=False, bodies=False).score for m, b in budgets.items()}
+    milp = optimize(space, "milp", seed=0, cache=c, full=False, bodies=False)
     upper = milp.extra["bound"]["upper"]
     assert milp.extra["bound"]["optimal"]
     for m, s in scores.items():

@@ -128,6 +128,7 @@ def optimize(
     option: Annotated[Optional[list[str]], typer.Option("--option", help="Method setting METHOD.FIELD=VALUE, e.g. ga.population=128; repeatable.")] = None,
     refine: Annotated[int, typer.Option("--refine", help="Full evaluations of the occlusion-aware refinement of the best answer (0: off).")] = 200,
     no_layouts: Annotated[bool, typer.Option("--no-layouts", help="Skip the baseline layouts (center, line, ...).")] = False,
+    start: Annotated[Optional[list[str]], typer.Option("--start", help="X,Y,Z,ROLL,PITCH,YAW of one sensor of a starting rig (metres, degrees); repeat k times. Scored as it is, and refined.")] = None,
     weighting: WeightingOpt = "base2",
     threshold: ThresholdOpt = 1,
     radius: RadiusOpt = 10.0,
@@ -183,6 +184,7 @@ def optimize(
         seed=seed, cylinder=cylinder_cli(radius, height, cell_size), metric=MetricSpec(weighting, threshold),
         backend=backend, layouts=() if no_layouts else RunConfig.__dataclass_fields__["layouts"].default,
         options=_parse_options(option, time_limit), refine=refine,
+        start=tuple(_floats(text, 6, "--start") for text in start or ()),
     )
     totals = {m: config.budget_of(m).evaluations for m in methods}
     reporter = _Silent() if (no_progress or json_out) else _RichProgress(totals)
@@ -215,6 +217,8 @@ def _print(result: dict) -> None:
     for name, m in result["methods"].items():
         t.add_row(name + (" (resumed)" if m.get("resumed") else ""), f"{m['score_full']:.5f}",
                   str(m["evaluations"]), f"{m['seconds']:.2f}", gap(m.get("gap")))
+    if result.get("start"):
+        t.add_row("start rig", f"{result['start']['score_full']:.5f}", "1", "-", gap(result["start"].get("gap")))
     for name, m in result["layouts"].items():
         t.add_row(f"[dim]layout {name}[/dim]", f"{m['score_full']:.5f}", "1", "-", gap(m.get("gap")))
     con.print(t)

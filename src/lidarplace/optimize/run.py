@@ -102,6 +102,8 @@ class RunConfig:
         keep = tuple(int(i) for i in self.keep)
         if keep and not start:
             raise InputError("--keep needs a start rig")
+        if keep:  # honest refusal: fixed sensors are not built into the caches and the MILP yet
+            raise InputError("--keep: holding start sensors fixed is not supported yet; give the start rig alone")
         if any(not 1 <= i <= len(start) for i in keep) or len(set(keep)) != len(keep):
             raise InputError(f"--keep {','.join(map(str, keep))}: sensor numbers 1..{len(start)}, each once")
         object.__setattr__(self, "keep", keep)
@@ -240,6 +242,24 @@ class _Run:
         self.timings["layouts"] = time.perf_counter() - t1
         return out
 
+    def start(self) -> dict | None:
+        """The start rig scored in full as it is (its entry keeps the exact mounts), with the nearest
+        candidates of its sensors as the indices that seed the refinement."""
+        if not self.config.start:
+            return None
+        from ..lidar import Mount
+
+        space = self.space
+        mounts = [Mount(*m) for m in self.config.start]
+        ev = self.full_ev.evaluate(mounts, check=True)
+        near = np.array([int(np.argmin(np.linalg.norm(space.positions[space.slot_type[i]] - m.position, axis=1)))
+                         for i, m in enumerate(mounts)])
+        if not space.feasible(near[None])[0]:
+            near = space.repair(near)
+        return {"score": self.objective.score(near), "score_full": ev.score, "indices": [int(i) for i in near],
+                "mounts": [m.to_dict() for m in mounts], "evaluations": 1, "seconds": 0.0,
+                "counts": ev.counts.tolist()}
+
     def refine(self, order: list) -> dict | None:
         if self.config.refine <= 0 or not order:
             return None
@@ -270,7 +290,10 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
         if m != "milp":
             run.method(m)
     layouts = run.layouts()
-    order = [m for m in METHODS if m in run.entries]
+    start = run.start()
+    if start is not None:
+        run.entries["start"] = start
+    order = [m for m in METHODS if m in run.entries] + (["start"] if start is not None else [])
     refined = run.refine(order)
     candidates = [(m, run.entries[m]) for m in order]
     if refined is not None:
@@ -298,7 +321,8 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
         "metric": config.metric.to_dict(),
         "seed": config.seed,
         "cache": {**run.objective.describe(), "path": str(run.cache_path) if run.cache_path else None},
-        "methods": {m: _with_gap(run.entries[m], upper) for m in order},
+        "methods": {m: _with_gap(run.entries[m], upper) for m in order if m != "start"},
+        "start": _with_gap(start, upper) if start is not None else None,
         "layouts": {n: _with_gap(v, upper) for n, v in layouts.items()},
         "bound": bound,
         "certificate": certificate,
