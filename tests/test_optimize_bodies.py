@@ -81,7 +81,7 @@ def test_milp_finds_the_brute_force_optimum_of_the_full_objective(box):
     combos = np.array(list(itertools.combinations(range(space.n), 3)))
     combos = combos[space.feasible(combos)]
     full = np.array([ev.evaluate(space.mounts(x), check=False).score for x in combos])
-    r = optimize(space, "milp", seed=0, cache=cache)
+    r = optimize(space, "milp", seed=0, cache=cache, options={"neighbourhood": 1.0})  # every pair from round 2 on
     bound = r.extra["bound"]
     assert bound["objective"] == "full" and bound["upper"] >= full.max() - 1e-12
     assert bound["optimal"] and r.score_full == pytest.approx(full.max(), abs=1e-12)
@@ -142,3 +142,26 @@ def test_plain_greedy_where_lazy_is_invalid(box):
         x[slot] = int(np.argmax(scores))
     assert chosen.score == pytest.approx(cache.score(x), abs=1e-12)
     assert chosen.score > lazy.score + 0.05
+
+
+def test_start_rig_is_scored_and_never_beaten_by_a_worse_answer(box):
+    rig = ((0.3, 0.3, 1.835, 0, 0, 0), (-0.3, -0.3, 1.835, 0, 0, 0), (0.3, -0.3, 1.835, 0, 0, 0))
+    config = RunConfig(space=SpaceConfig(k=3, spacing=0.1, box=((-0.5, -0.5, 0.0), (0.5, 0.5, 3.0))),
+                       methods=("greedy",), seed=0, layouts=(), refine=10, start=rig)
+    result = run_optimize(config, vehicle=box)
+    from lidarplace import evaluate
+
+    direct = evaluate(box, [m[:3] for m in rig]).score
+    assert result["start"]["score_full"] == direct
+    assert result["score"] >= direct and result["score"] >= result["methods"]["greedy"]["score_full"]
+    assert len(result["mounts"]) == 3
+
+
+def test_keep_is_refused_in_one_line():
+    from lidarplace.errors import InputError
+
+    rig = ((0.3, 0.3, 1.835, 0, 0, 0), (-0.3, -0.3, 1.835, 0, 0, 0))
+    with pytest.raises(InputError, match="not supported yet"):
+        RunConfig(space=SpaceConfig(k=2), start=rig, keep=(1,))
+    with pytest.raises(InputError, match="start rig of 2 sensors for k = 3"):
+        RunConfig(space=SpaceConfig(k=3), start=rig)

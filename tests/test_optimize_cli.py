@@ -22,9 +22,10 @@ def test_tiny_run_of_every_method(tmp_path, capsys):
     assert set(result["methods"]) == {"random", "greedy", "ga", "cmaes", "milp"}
     assert result["vehicle"]["name"] == "box" and "preview" in result["vehicle"]
     cert = result["certificate"]
-    assert cert["objective"] == "full" and cert["score"] == result["score"] and cert["candidates"] == 35
+    n = result["space"]["elements"]
+    assert cert["objective"] == "full" and cert["score"] == result["score"] and cert["candidates"] == n == 117
     assert cert["bound"] is None or cert["bound"] >= max(m["score_full"] for m in result["methods"].values()) - 1e-12
-    assert ("optimal on the 35 candidates" in printed) == cert["proved"]
+    assert (f"optimal on the {n} candidates" in printed) == cert["proved"]
     for m in result["methods"].values():
         assert m["score_full"] <= m["score"] + 1e-12 and len(m["mounts"]) == 4
         assert m["history"] and m["history"][-1][0] == m["evaluations"] and (m["gap"] is None) == (cert["bound"] is None)
@@ -99,3 +100,30 @@ def test_free_placement_with_pitch(capsys):
     for m in data["best"]["mounts"]:
         assert 1.9 <= m["z"] <= 2.4 and m["pitch"] in (-10.0, 0.0, 10.0)
     assert data["certificate"]["bound"] is None or data["certificate"]["bound"] >= data["score"]
+
+
+def test_unusable_resume_state_is_rebuilt(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = [*TINY, "--method", "random,greedy", "--seed", "1", "--out", str(out), "--no-layouts", "--refine", "0", "--json"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out)
+    cache = next((out / "cache").glob("coverage-*.npz"))
+    cache.write_bytes(cache.read_bytes()[:100])  # truncated: BadZipFile
+    (out / "methods" / "random.json").write_text("null")
+    (out / "methods" / "greedy.json").write_text("[]")
+    assert main(args) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert not again["cache"]["loaded"] and not any(m.get("resumed") for m in again["methods"].values())
+    assert again["best"]["mounts"] == first["best"]["mounts"]
+    saved = json.loads((out / "methods" / "random.json").read_text())
+    del saved["result"]["score_full"]  # the right fingerprint, but no scores
+    (out / "methods" / "random.json").write_text(json.dumps(saved))
+    assert main(args) == 0
+    third = json.loads(capsys.readouterr().out)
+    assert not third["methods"]["random"].get("resumed") and third["methods"]["greedy"].get("resumed")
+
+
+def test_no_milp_no_bound(capsys):
+    assert main([*TINY, "--method", "greedy", "--no-layouts", "--refine", "0"]) == 0
+    printed = capsys.readouterr().out
+    assert "certificate: no bound" in printed and "optimal" not in printed

@@ -33,6 +33,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from .base import Optimizer, drive
 from .cache import CoverageCache
+from .greedy import Greedy
 from .program import Program, build_program
 from .space import SearchSpace
 
@@ -52,7 +53,7 @@ class MILPConfig:
     rounds: int = 50
     """Solve rounds at most (body-aware: each models the incumbent's sensor pairs)."""
     neighbourhood: float = 0.0
-    """Metres: with an incumbent's pair (a, b), also model the pairs of elements this close to a and to b."""
+    """Metres: also model the pairs of the elements this close to an incumbent's elements."""
 
     def __post_init__(self) -> None:
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
@@ -122,6 +123,7 @@ class MILP(Optimizer):
         self.answer: np.ndarray | None = None
         self._pairs: dict[tuple[int, int], np.ndarray] = {}
         self.stats: dict = {}
+        self._used: set[int] = set()
 
     def ask(self, max_batch: int) -> np.ndarray:
         if self.answer is not None:
@@ -160,19 +162,21 @@ class MILP(Optimizer):
         return out
 
     def _model_pairs(self, sets: list[np.ndarray]) -> int:
-        """Add the ordered sensor pairs of ``sets`` (and their neighbours') to the model; how many are new."""
+        """Add the ordered pairs among every element of ``sets`` and of the incumbents before (and,
+        with ``neighbourhood``, their neighbours) to the model; how many are new.
+
+        The pairs of all elements seen so far, not only each incumbent's own: the solver tends to
+        recombine the same good elements, and each such recombination is then modelled already."""
         space, n = self.space, self.space.n
-        rows = [x + space.slot_type * n for x in sets]
+        for x in sets:
+            self._used.update(int(r) for r in x + space.slot_type * n)
         radius = self.config.neighbourhood
-        keys = set()
-        for r in rows:
-            for i in range(len(r)):
-                for j in range(len(r)):
-                    if i == j:
-                        continue
-                    near_a = [r[i]] if radius <= 0 else self._near(r[i], radius)
-                    near_b = [r[j]] if radius <= 0 else self._near(r[j], radius)
-                    keys.update((int(a), int(b)) for a in near_a for b in near_b if a % n != b % n)
+        rows = set(self._used)
+        if radius > 0:
+            for r in list(self._used):
+                rows.update(int(v) for v in self._near(r, radius))
+        rows = sorted(rows)
+        keys = {(a, b) for a in rows for b in rows if a % n != b % n}
         new = sorted(keys - set(self._pairs))
         if new:
             R = self.cache.shadows.n_rows
@@ -246,16 +250,17 @@ class MILP(Optimizer):
                 status = "bound not met: joint shadows"  # the incumbent's pairs are modelled already
                 break
         if own_set is None:
-            from .greedy import Greedy
-
             log.warning("MILP found no answer within %.1f s: reporting greedy's with the MILP bound", cfg.time_limit)
             own_set = drive(Greedy(space, self.seed), self.cache).indices
             own_full = float(self.full_score(own_set))
             best_full = max(best_full, own_full)
             status += ", greedy answer"
-        upper = None if upper == math.inf else max(upper, best_full)  # rounding: never below a known score
+        raw = None if upper == math.inf else upper
+        if raw is not None and raw < best_full - 1e-9:
+            log.warning("MILP bound %.6f below a known full score %.6f: reported as the score", raw, best_full)
+        upper = None if raw is None else max(raw, best_full)  # rounding: never below a known score
         gap = None if upper is None or upper <= 0 else max(0.0, (upper - best_full) / upper)
-        self.bound = {"upper": upper, "objective": "full" if self.body else "cached",
+        self.bound = {"upper": upper, "upper_solver": raw, "objective": "full" if self.body else "cached",
                       "optimal": bool(gap is not None and gap <= tol), "status": status, "gap": gap,
                       "best_known": best_full, "answer_full": own_full, "rounds": rounds,
                       "pairs_modelled": len(self._pairs), "separation_cliques": len(cliques), **self.stats,

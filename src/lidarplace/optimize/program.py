@@ -66,6 +66,35 @@ def _columns(cache: CoverageCache, split: np.ndarray):
     return vis, cache.cell_weight[cells], cells
 
 
+def _groups(cache: CoverageCache, split: np.ndarray):
+    """Cells merged by identical column and weight (a shadowed cell stays its own group).
+
+    Returns the cells (m,), the group of each (m,), the group weights (g,) and who sees each group (g, T n).
+    """
+    vis, bit_weight, cells = _columns(cache, split)
+    own = np.zeros(len(cells), dtype=np.int64)
+    own[np.searchsorted(cells, split)] = np.arange(1, len(split) + 1)
+    weight_class = np.unique(bit_weight, return_inverse=True)[1].reshape(-1)
+    cols = np.packbits(vis.T, axis=1)
+    keyed = np.concatenate([weight_class[:, None].astype(np.int64), own[:, None], cols.astype(np.int64)], axis=1)
+    _, first, inverse = np.unique(keyed, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    group_weight = np.bincount(inverse, weights=bit_weight, minlength=len(first))
+    return cells, inverse, group_weight, vis[:, first].T
+
+
+def _shadow_entries(shadows, cells: np.ndarray, inverse: np.ndarray, g: int):
+    """Per shadow entry (pair, cell): its pair and its u variable; the u variables' (row * g + group) keys."""
+    if not shadows:
+        empty = np.zeros(0, np.int64)
+        return empty, empty, empty
+    er = np.concatenate([np.full(len(c), a) for a, _, c in shadows])
+    eg = np.concatenate([inverse[np.searchsorted(cells, c)] for _, _, c in shadows])
+    ep = np.concatenate([np.full(len(c), p) for p, (_, _, c) in enumerate(shadows)])
+    u_key, u_of_entry = np.unique(er * g + eg, return_inverse=True)
+    return ep, u_of_entry.reshape(-1), u_key
+
+
 def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray]] = ()) -> Program:
     """Assemble the coverage MILP of ``cache``'s space with the shadow terms of ``shadows``.
 
@@ -76,33 +105,12 @@ def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray
     n_x = T * n
     shadows = [(a, b, np.asarray(c, dtype=np.int64)) for a, b, c in shadows if len(c)]
     split = np.unique(np.concatenate([c for _, _, c in shadows])) if shadows else np.zeros(0, np.int64)
-    vis, bit_weight, cells = _columns(cache, split)
-    # merge cells with the same column and weight; a shadowed cell stays its own group
-    own = np.zeros(len(cells), dtype=np.int64)
-    own[np.searchsorted(cells, split)] = np.arange(1, len(split) + 1)
-    weight_class = np.unique(bit_weight, return_inverse=True)[1].reshape(-1)
-    cols = np.packbits(vis.T, axis=1)
-    keyed = np.concatenate([weight_class[:, None].astype(np.int64), own[:, None], cols.astype(np.int64)], axis=1)
-    _, first, inverse = np.unique(keyed, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    group_weight = np.bincount(inverse, weights=bit_weight, minlength=len(first))
-    G = vis[:, first].T  # (g, T n) bool: who sees each group
-    g = len(first)
+    cells, inverse, group_weight, G = _groups(cache, split)
+    g = len(group_weight)
     marg = cache.marginal
     concave = bool(np.all(np.diff(marg) <= 1e-15) and np.all(marg >= 0))
     scale = float(cache.cylinder.n_cells)  # a cell of the unweighted grid counts 1
-    # shadow variables: z per pair, u per (row, group) entry
-    entry_rows, entry_groups, entry_pair = [], [], []
-    for p, (a, b, c) in enumerate(shadows):
-        entry_rows.append(np.full(len(c), a))
-        entry_groups.append(inverse[np.searchsorted(cells, c)])
-        entry_pair.append(np.full(len(c), p))
-    if shadows:
-        er, eg, ep = (np.concatenate(v) for v in (entry_rows, entry_groups, entry_pair))
-        u_key, u_of_entry = np.unique(er * g + eg, return_inverse=True)
-        u_of_entry = u_of_entry.reshape(-1)
-    else:
-        er = eg = ep = u_key = u_of_entry = np.zeros(0, np.int64)
+    ep, u_of_entry, u_key = _shadow_entries(shadows, cells, inverse, g)
     n_y, n_z, n_u = g * k, len(shadows), len(u_key)
     n_var = n_x + n_y + n_z + n_u
     c_obj = np.zeros(n_var)

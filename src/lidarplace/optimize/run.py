@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..evaluate import Evaluator, MetricSpec
+from ..lidar import Mount
 from ..occupancy import Cylinder
 from ..runio import read_json, to_json, vehicle_record, write_json_atomic, write_run
 from ..vehicle import Vehicle, load_vehicle
@@ -33,6 +34,7 @@ from .methods import METHODS, body_cache, default_budget, finish, full_evaluator
 from .base import Budget, drive
 from .cache import CoverageCache, cache_key
 from .layouts import LAYOUTS, layout_indices
+from .refine import RefineConfig, refine
 from .space import SearchSpace, SpaceConfig
 
 log = logging.getLogger(__name__)
@@ -247,8 +249,6 @@ class _Run:
         candidates of its sensors as the indices that seed the refinement."""
         if not self.config.start:
             return None
-        from ..lidar import Mount
-
         space = self.space
         mounts = [Mount(*m) for m in self.config.start]
         ev = self.full_ev.evaluate(mounts, check=True)
@@ -309,8 +309,18 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
     run.timings["total"] = time.perf_counter() - t_start
     bound = _bound(run.entries.get("milp"))
     certificate = _certificate(best["score_full"], bound, run.space.n, run.timings["total"])
+    result = _result(run, vehicle, config_dict, order, layouts, start, refined, best, bound, certificate)
+    if out is not None:
+        write_run(out, config_dict, result)
+    return result
+
+
+def _result(run: _Run, vehicle, config_dict: dict, order: list, layouts: dict, start, refined, best: dict,
+            bound, certificate: dict) -> dict:
+    """The result.json of a run."""
+    config = run.config
     upper = certificate["bound"]
-    result = {
+    return {
         "kind": "optimize",
         "vehicle": vehicle_record(vehicle, config.import_options),
         "k": run.space.k,
@@ -333,9 +343,6 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
         "mounts": best["mounts"],
         "timings": run.timings,
     }
-    if out is not None:
-        write_run(out, config_dict, result)
-    return result
 
 
 def _bound(milp_entry: dict | None) -> dict | None:
@@ -360,8 +367,6 @@ def _certificate(score: float, bound: dict | None, candidates: int, seconds: flo
 
 def _refine_best(space, cache, evaluator, entries: dict, order: list, evaluations: int) -> dict | None:
     """Refine the answer of best full score (and the best body-aware one when it differs); the better result."""
-    from .refine import RefineConfig, refine
-
     by_full = max(order, key=lambda m: entries[m]["score_full"])
     by_cached = max(order, key=lambda m: entries[m]["score"])
     starts = [by_full] + ([by_cached] if entries[by_cached]["indices"] != entries[by_full]["indices"] else [])

@@ -15,6 +15,8 @@ shadow set errs only towards too few cells, so the score built from it stays an 
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..lidar import LidarModel
@@ -125,12 +127,18 @@ def pair_blocked_rays(model: LidarModel, pos_s, rot_s, pos_b, rot_b, radius_b, h
     """
     windows = body_windows(model, pos_s, rot_s, pos_b, radius_b, half_b)
     counts = (windows[1] - windows[0]) * windows[3]
+    upright = True if np.all(rot_s == np.eye(3)) and np.all(rot_b == np.eye(3)) else None
     pairs, rays = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for sel in _chunks(counts, _RAY_CHUNK):
         pair, local = enumerate_rays(model, windows, sel)
-        d = np.einsum("pij,pj->pi", rot_s[pair], model.directions()[local])
-        ob = np.einsum("pji,pj->pi", rot_b[pair], pos_s[pair] - pos_b[pair])  # into the body's frame
-        db = np.einsum("pji,pj->pi", rot_b[pair], d)
+        d = model.directions()[local]
+        ob = pos_s[pair] - pos_b[pair]
+        if upright is None:  # turned sensors: rays into the vehicle frame, then into the body's frame
+            d = np.einsum("pij,pj->pi", rot_s[pair], d)
+            ob = np.einsum("pji,pj->pi", rot_b[pair], ob)
+            db = np.einsum("pji,pj->pi", rot_b[pair], d)
+        else:
+            db = d
         hit = body_blocks(ob, db, np.inf, np.zeros(3), np.eye(3), radius_b[pair], half_b[pair])
         pairs.append(pair[hit])
         rays.append(local[hit])
@@ -143,7 +151,9 @@ def wall_cells(model: LidarModel, cylinder: Cylinder, pos, rot, rays):
     Returns cells (m, 5) int64 (the own cell, then the cells across an edge within ``_EDGE``, or the
     own cell again: a hit on an edge counts for both), valid (m,) bool, t (m,) metres, d (m, 3).
     """
-    d = np.einsum("pij,pj->pi", rot, model.directions()[rays])
+    d = model.directions()[rays]
+    if not np.all(rot == np.eye(3)):
+        d = np.einsum("pij,pj->pi", rot, d)
     t, cell, valid = wall_hits(pos, d, cylinder, model.range)
     n_a, n_h = cylinder.shape
     p = pos + np.where(valid, t, 0.0)[:, None] * d
@@ -245,8 +255,6 @@ class PairShadows:
             self._index[key] = first + n
 
     def _compute(self, keys: np.ndarray) -> None:
-        import time
-
         t0 = time.perf_counter()
         rows = self.n_rows
         shooters, bodies = keys // rows, keys % rows
