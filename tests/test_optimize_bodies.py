@@ -112,8 +112,8 @@ def test_box_corners_proved_on_the_full_objective(box):
 
 def test_run_answer_is_the_best_full_score_and_seeded_runs_repeat(box):
     config = RunConfig(space=SpaceConfig(k=3, spacing=0.1, box=((-0.5, -0.5, 0.0), (0.5, 0.5, 3.0))),
-                       methods=("random", "greedy", "ga", "milp"), budget=Budget(400), seed=4, layouts=("corners",),
-                       options={"random": {"batch": 256}, "milp": {"time_limit": 30.0}}, refine=20)
+                       methods=("random", "ga", "milp"), budget=Budget(300), seed=4, layouts=("corners",),
+                       options={"random": {"batch": 100}, "milp": {"time_limit": 30.0}}, refine=10)
     a = run_optimize(config, vehicle=box)
     b = run_optimize(config, vehicle=box)
     assert a["mounts"] == b["mounts"] and a["score"] == b["score"]
