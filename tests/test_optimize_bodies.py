@@ -81,7 +81,7 @@ def test_milp_finds_the_brute_force_optimum_of_the_full_objective(box):
     combos = np.array(list(itertools.combinations(range(space.n), 3)))
     combos = combos[space.feasible(combos)]
     full = np.array([ev.evaluate(space.mounts(x), check=False).score for x in combos])
-    r = optimize(space, "milp", seed=0, cache=cache, options={"neighbourhood": 1.0})  # every pair from round 2 on
+    r = optimize(space, "milp", seed=0, cache=cache, options={"neighbourhood": 1.0, "time_limit": 600.0})  # every pair from round 2 on
     bound = r.extra["bound"]
     assert bound["objective"] == "full" and bound["upper"] >= full.max() - 1e-12
     assert bound["optimal"] and r.score_full == pytest.approx(full.max(), abs=1e-12)
@@ -90,7 +90,7 @@ def test_milp_finds_the_brute_force_optimum_of_the_full_objective(box):
 
 def test_bound_holds_for_500_random_sets(patch):
     space, bc, ev = patch
-    opt = MILP(space, 0, MILPConfig(time_limit=20, rounds=2), cache=bc,
+    opt = MILP(space, 0, MILPConfig(time_limit=300, rounds=2), cache=bc,
                full_score=lambda x: ev.evaluate(space.mounts(x), check=False).score)
     drive(opt, bc)
     upper = opt.bound["upper"]

@@ -124,9 +124,10 @@ class Optimizer:
     """
 
     name = "optimizer"
-    best_only = False
-    """True when only the best score of each batch matters to the method (random search): the
-    body-aware cache may then skip the bodies of sets whose plain cached score cannot beat the best."""
+    best_only: bool | str = False
+    """Whether only the best score of each batch matters to the method (True; "run": and only when it
+    beats the best so far, random search): the body-aware cache then skips the bodies of sets whose
+    plain cached score (an upper bound) cannot beat it."""
 
     def __init__(self, space: SearchSpace, seed: int = 0):
         self.space = space
@@ -192,7 +193,8 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
         if len(sets) > remaining:
             raise RuntimeError(f"{optimizer.name} asked {len(sets)} sets with {remaining} evaluations left")
         if optimizer.best_only and getattr(cache, "body_aware", False):
-            scores = cache.score_many(sets, floor=best)  # sets that cannot beat the best are left at their bound
+            # only each batch's best counts: sets that cannot beat it are left at their (cached) bound
+            scores = cache.score_many(sets, floor=best if optimizer.best_only == "run" else None, best_only=True)
         else:
             scores = cache.score_many(sets)
         ok = space.feasible(sets)

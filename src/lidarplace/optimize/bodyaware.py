@@ -89,19 +89,33 @@ class BodyCache:
         np.add.at(out, s, drop)
         return out
 
-    def score_many(self, index_sets, floor: float | None = None) -> np.ndarray:
+    def score_many(self, index_sets, floor: float | None = None, best_only: bool = False) -> np.ndarray:
         """(b, k) elements (-1 = empty) -> (b,) body-aware %LO_k (sets breaking the separation: cached only).
 
-        floor : sets whose plain cached score is at most ``floor`` keep it (an upper bound of their
-        body-aware score, no better than ``floor``): for searches that only need the best.
+        For searches that need only the best of the sets, exactly, the bodies of a set are skipped when
+        its plain cached score (an upper bound) cannot beat it: ``floor``, a score to beat, and
+        ``best_only``, sets taken best cached first until the next cannot beat the best found. A
+        skipped set keeps its cached score, below the best.
         """
         x = np.atleast_2d(np.asarray(index_sets, dtype=np.int64))
         out = self.base.score_many(x)
         ok = self.space.feasible(x) if self.k > 1 else np.ones(len(x), dtype=bool)
         if floor is not None and np.isfinite(floor):
             ok &= out > floor
-        if ok.any():
-            out[ok] -= self.loss(x[ok])
+        todo = np.flatnonzero(ok)
+        if not best_only:
+            if len(todo):
+                out[todo] -= self.loss(x[todo])
+            return out
+        todo = todo[np.argsort(-out[todo], kind="stable")]
+        best, start, chunk = -np.inf, 0, 32
+        while start < len(todo) and out[todo[start]] >= best:
+            part = todo[start:start + chunk]
+            part = part[out[part] >= best]
+            out[part] -= self.loss(x[part])
+            best = max(best, float(out[part].max()))
+            start += chunk
+            chunk = min(2 * chunk, 1024)
         return out
 
     def score(self, indices) -> float:

@@ -63,6 +63,11 @@ class Greedy(Optimizer):
         self._ls_pos = 0
         self._ls_best = (-np.inf, -1)
 
+    @property
+    def best_only(self) -> bool:
+        """Plain greedy and the swaps take each batch's best; lazy greedy keeps every gain as a bound."""
+        return not self.config.lazy or self._phase == "swap"
+
     @classmethod
     def local_search_from(cls, space: SearchSpace, start, start_score: float, seed: int = 0) -> "Greedy":
         """A Greedy that skips its greedy pass: 1-swap local search from ``start`` (k,) elements,

@@ -22,7 +22,7 @@ class RandomSearch(Optimizer):
     """Draw ``batch`` feasible sets per ask, uniformly over the elements (then repaired)."""
 
     name = "random"
-    best_only = True
+    best_only = "run"
 
     def __init__(self, space: SearchSpace, seed: int = 0, config: RandomConfig | None = None):
         super().__init__(space, seed)
