@@ -26,8 +26,8 @@ from ..raycast import RayCaster, body_blocks
 _EDGE = 1e-4
 """Metres on the wall: a hit this close to a cell edge counts for both cells (float32 kernels)."""
 
-_RAY_CHUNK = 1_500_000
-"""Candidate rays tested per block (bounds memory: about 200 bytes a ray)."""
+_RAY_CHUNK = 300_000
+"""Candidate rays tested per block (bounds memory: a few hundred bytes a ray)."""
 
 
 
