@@ -124,6 +124,10 @@ class Optimizer:
     """
 
     name = "optimizer"
+    best_only: bool | str = False
+    """Whether only the best score of each batch matters to the method (True; "run": and only when it
+    beats the best so far, random search): the body-aware cache then skips the bodies of sets whose
+    plain cached score (an upper bound) cannot beat it."""
 
     def __init__(self, space: SearchSpace, seed: int = 0):
         self.space = space
@@ -188,7 +192,11 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
             break
         if len(sets) > remaining:
             raise RuntimeError(f"{optimizer.name} asked {len(sets)} sets with {remaining} evaluations left")
-        scores = cache.score_many(sets)
+        if optimizer.best_only and getattr(cache, "body_aware", False):
+            # only each batch's best counts: sets that cannot beat it are left at their (cached) bound
+            scores = cache.score_many(sets, floor=best if optimizer.best_only == "run" else None, best_only=True)
+        else:
+            scores = cache.score_many(sets)
         ok = space.feasible(sets)
         scores = np.where(ok, scores, INFEASIBLE)
         optimizer.tell(sets, scores)
