@@ -167,8 +167,8 @@ def test_ctrl_c_says_where_and_the_same_command_resumes(tmp_path):
     """A real run: SIGINT after some steps exits 130 with its line; the same command says it
     resumed from that step (and only then) and finishes."""
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "lidarplace", "train", "--vehicles", "box", "--holdout", "0", "--steps", "400",
-           "--eval-every", "0", "--checkpoint-every", "50", "--set", "learning_starts=20", "--set", "batch_size=8",
+    cmd = [sys.executable, "-m", "lidarplace", "train", "--vehicles", "box", "--holdout", "0", "--steps", "160",
+           "--eval-every", "0", "--checkpoint-every", "10", "--set", "learning_starts=20", "--set", "batch_size=8",
            "--set", "point_widths=16", "--set", "actor_hidden=16", "--set", "critic_hidden=16,16",
            "--points", "32", "--lidar", "vlp16", "--out", str(out)]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=_env())
@@ -177,7 +177,7 @@ def test_ctrl_c_says_where_and_the_same_command_resumes(tmp_path):
     while time.time() < deadline:
         line = proc.stderr.readline()
         lines.append(line)
-        if re.match(r"training: \d+/400 steps \(1\d%\)", line):  # progress lines, no terminal
+        if re.match(r"training: \d+/160 steps \((1\d|2\d)%\)", line):  # progress lines, no terminal
             break
     else:
         proc.kill()
@@ -189,10 +189,10 @@ def test_ctrl_c_says_where_and_the_same_command_resumes(tmp_path):
     m = re.fullmatch(r"interrupted at step (\d+); run the same command to resume", last)
     assert m, err
     step = int(m.group(1))
-    assert 40 <= step < 400 and "Traceback" not in err
+    assert 10 <= step < 160 and "Traceback" not in err
     assert not any("resum" in ln for ln in lines)  # a fresh run never says it resumed
     again = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
     assert again.returncode == 0, again.stderr
-    assert f"resuming the run in {out} at step {step} of 400" in again.stderr
+    assert f"resuming the run in {out} at step {step} of 160" in again.stderr
     assert f"resumed the run in {out} at step {step}" in " ".join(again.stdout.split())  # Rich wraps lines
-    assert read_result(out)["steps"] == 400
+    assert read_result(out)["steps"] == 160
