@@ -189,3 +189,15 @@ def test_report_draws_pareto_and_lists_the_front():
     assert names == ["pareto"]
     sections = {sid: body for _, body, sid in beyond_sections(result)}
     assert "2 x cheap" in sections["pareto"] and "0.50000" in sections["pareto"] and "proved" in sections["certificate"]
+
+
+@pytest.mark.parametrize("objective", ["lo", "blind:6", "targets:pedestrian:2-8"])
+def test_gains_are_score_differences(instance, objective):
+    box, sensors, prices, evs = instance
+    table = candidate_table(parse_objective(objective), lambda m: evs[m], sensors, k=4)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        chosen = rng.random(len(sensors)) < 0.15
+        base = table.score(chosen)
+        expected = [table.score(chosen | (np.arange(len(sensors)) == j)) - base for j in range(len(sensors))]
+        assert np.allclose(table.gains(chosen), np.where(chosen, table.gains(chosen), expected), atol=1e-12)

@@ -252,9 +252,7 @@ def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, m
         cand = np.flatnonzero(ok)
         if len(cand) == 0:
             break
-        rows = np.repeat(chosen[None, :], len(cand), axis=0)
-        rows[np.arange(len(cand)), cand] = True
-        gain = table.score_many(rows) - current
+        gain = table.gains(chosen)[cand]
         best = int(np.argmax(gain / prices[cand]))
         if gain[best] <= 1e-15:
             break
@@ -264,10 +262,10 @@ def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, m
             return chosen
     affordable = np.flatnonzero(prices <= budget + 1e-9)
     if len(affordable) and start is None and until is None:
-        singles = np.eye(J, dtype=bool)[affordable]
-        values = table.score_many(singles)
+        values = table.gains(np.zeros(J, dtype=bool))[affordable] + table.score(np.zeros(J, dtype=bool))
         if values.max() > current:
-            chosen = singles[int(np.argmax(values))]
+            chosen = np.zeros(J, dtype=bool)
+            chosen[affordable[int(np.argmax(values))]] = True
     return chosen
 
 

@@ -78,6 +78,35 @@ class Table:
         return self.constant + self.weights @ value
 
 
+    def gains(self, chosen) -> np.ndarray:
+        """(J,) float64: the score each candidate would add to the set ``chosen`` ((J,) bool), exactly,
+        from one sparse product (the greedy's step)."""
+        x = _as_rows(chosen, self.n_candidates)[0].astype(np.float64)
+        A = self.matrix.tocsc()
+        per = np.asarray(self.matrix @ x).ravel()
+        if self.kind == "levels":
+            level = np.minimum(per.astype(np.int64), len(self.marginal))
+            step = np.append(self.marginal, 0.0)[level]  # the next sensor on item g adds w_(n_g + 1)
+            return np.asarray(A.T @ (self.weights * step)).ravel()
+        if self.kind == "nested":
+            reached = per > 0
+            for g in np.flatnonzero(self.previous >= 0):
+                reached[g] |= reached[self.previous[g]]
+            until = np.where(reached, 0.0, self.weights)  # a newly reached item adds itself and the farther
+            nxt = np.full(len(until), -1, dtype=np.int64)
+            has = np.flatnonzero(self.previous >= 0)
+            nxt[self.previous[has]] = has
+            total = until.copy()
+            for g in range(len(total) - 1, -1, -1):  # ... unreached items of its bin
+                if nxt[g] >= 0 and not reached[g]:
+                    total[g] += total[nxt[g]]
+            return np.asarray(A.T @ total).ravel()
+        need = self.threshold - per
+        coo = A.tocoo()
+        hit = (per[coo.row] < self.threshold) & (coo.data >= need[coo.row])
+        return np.bincount(coo.col[hit], weights=self.weights[coo.row[hit]], minlength=self.n_candidates)
+
+
 def _as_rows(chosen, n: int) -> np.ndarray:
     chosen = np.asarray(chosen)
     if chosen.dtype == bool:
