@@ -22,15 +22,19 @@ def train(
     holdout: Annotated[str, typer.Option(help="Fraction of the vehicles held out of training, e.g. 1/3 (seeded split).")] = "1/3",
     augment: Annotated[int, typer.Option(help="Random variants of the training library blueprints added to training (other sizes, roofs, roof fittings; never held out).")] = 0,
     k: KOpt = 4,
-    steps: Annotated[int, typer.Option(help="Environment steps (placements) in all.")] = 10_000,
+    preset: Annotated[str, typer.Option(help="Starting settings: default (ours) or original (the original's code: dense 6,000-point networks, log-cosh, random exploration, 1,000 steps, nearest-point snap; see lidarplace.rl.config). Options given explicitly override it.")] = "default",
+    steps: Annotated[Optional[int], typer.Option(help="Environment steps (placements) in all (default 10,000; original preset 1,000).")] = None,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points observed per vehicle (default: the agent config's).")] = None,
-    network: Annotated[str, typer.Option(help="Point encoder: pointnet or dense (the original's flattened points).")] = "pointnet",
+    network: Annotated[Optional[str], typer.Option(help="Point encoder: pointnet (default) or dense (the original's flattened points).")] = None,
+    noise: Annotated[Optional[str], typer.Option(help="Exploration noise: ou (default) or gaussian (sigma(t) = 1 / (t / 10 + 1) m, the original's).")] = None,
+    explore: Annotated[Optional[str], typer.Option(help="While learning act by the policy plus noise (policy, default) or uniformly at random over the action box (random, the original's).")] = None,
+    init: Annotated[Optional[str], typer.Option(help="Start from this policy or run's actor, critic and targets (`default`, a run directory or a policy file).")] = None,
     lidar: LidarOpt = "thesis",
-    snap: Annotated[str, typer.Option(help="Action to mounts: candidate (nearest 5 cm mount candidate) or surface (nearest surface point).")] = "candidate",
-    region: Annotated[Optional[list[str]], typer.Option("--region", help="Surface region sensors may go (roof, bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all); repeatable. Default: roof.")] = None,
-    action_frame: Annotated[str, typer.Option(help="Box the action spans: placement (the allowed surface's bounding box) or vehicle (its own, the observed points' frame).")] = "placement",
-    turn: Annotated[float, typer.Option(help="Probability that an episode shows the vehicle turned 180 degrees (front to back).")] = 0.5,
-    climb: Annotated[float, typer.Option(help="Metres: a sensor snapped to the foot of a higher roof part within this radius moves onto it (0: plain snapping).")] = 0.2,
+    snap: Annotated[Optional[str], typer.Option(help="Action to mounts: candidate (nearest 5 cm mount candidate, default), surface (nearest surface point) or point (nearest scan point + 0.2 m along its normal, the original's).")] = None,
+    region: Annotated[Optional[list[str]], typer.Option("--region", help="Surface region sensors may go (roof, bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all); repeatable. Default: roof (original preset: all).")] = None,
+    action_frame: Annotated[Optional[str], typer.Option(help="Box the action spans: placement (the allowed surface's bounding box, default), vehicle (its own, the observed points' frame) or fixed (the original's [-3,3] x [-3,3] x [0.5,3.5] m).")] = None,
+    turn: Annotated[Optional[float], typer.Option(help="Probability that an episode shows the vehicle turned 180 degrees (front to back); default 0.5 (original preset 0).")] = None,
+    climb: Annotated[Optional[float], typer.Option(help="Metres: a sensor snapped to the foot of a higher roof part within this radius moves onto it (0: plain snapping); default 0.2 (original preset 0).")] = None,
     checkpoint_every: Annotated[int, typer.Option(help="Steps between checkpoints.")] = 500,
     eval_every: Annotated[int, typer.Option(help="Steps between greedy-policy scorings on the training vehicles (the curve, and --keep best) (0: only at the end).")] = 500,
     keep: Annotated[str, typer.Option(help="policy.pt holds the best-scoring greedy policy of those scorings (best) or the last weights (last).")] = "best",
@@ -40,19 +44,21 @@ def train(
     no_progress: NoProgressOpt = False,
 ) -> None:
     """Train a DDPG placement policy on a set of vehicles (resumes an interrupted run in --out)."""
-    from ..rl.config import DDPGConfig
-    from ..rl.train import TrainConfig, parse_fraction
+    from ..rl.train import parse_fraction, preset_config
     from ..rl.train import train as run_train
     from ..runio import to_json
 
     changes = _parse_set(set_ or [])
-    changes.update(k=k, network=network, seed=seed)
-    if points is not None:
-        changes["n_points"] = points
-    agent = DDPGConfig().replace(**changes)
-    regions = ("roof",) if not region else (None if "all" in region else tuple(region))
-    cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, steps=steps, lidar=lidar, snap=snap,
-                      regions=regions, action_frame=action_frame, turn=turn, climb=climb, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep)
+    given = {"network": network, "noise": noise, "explore": explore, "n_points": points}
+    changes.update({name: v for name, v in given.items() if v is not None}, k=k, seed=seed)
+    run = {"steps": steps, "snap": snap, "action_frame": action_frame, "turn": turn, "climb": climb}
+    run = {name: v for name, v in run.items() if v is not None}
+    if region:
+        run["regions"] = None if "all" in region else tuple(region)
+    cfg = preset_config(preset, vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, lidar=lidar,
+                        checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep, init=init, **run,
+                        agent=changes)
+    agent = cfg.agent
     result = run_train(out, cfg, progress=not no_progress)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
@@ -60,9 +66,12 @@ def train(
     t = result["timings"]
     con = console()
     con.print(f"trained {result['steps']} steps on {len(result['train_vehicles'])} vehicle(s) "
-              f"({t['steps_per_second']:.1f} steps/s); held out {len(result['holdout_vehicles'])}")
+              f"({t['steps_per_second']:.2f} steps/s); held out {len(result['holdout_vehicles'])}")
     con.print(f"greedy %LO_{agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
               f"(policy.pt: the weights of step {result['policy_step']})")
+    q = result["q_grid"]
+    con.print(f"critic Q against the true %LO_{agent.k} over {q['size']} x {q['size']} positions on {q['vehicle']}: "
+              f"Pearson {q['pearson']:.3f}, Spearman {q['spearman']:.3f}")
     con.print(f"policy: {Path(out) / 'policy.pt'}   curve: {Path(out) / 'curve.png'}   TensorBoard: {Path(out) / 'tensorboard'}")
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import logging
 import time
 from pathlib import Path
@@ -29,7 +30,7 @@ from ..runio import atomic_path
 from .buffer import ReplayBuffer
 from .config import DDPGConfig
 from .networks import build_networks, invert_gradients
-from .noise import OrnsteinUhlenbeckNoise
+from .noise import make_noise
 
 log = logging.getLogger(__name__)
 
@@ -81,12 +82,11 @@ class DDPG:
         self.meta = dict(meta or {})
         """What the policy was trained on (vehicles, LiDAR, env settings): saved with it."""
         self.nets, self.target = build_networks(c, c.seed)
-        self.actor_opt = torch.optim.Adam(list(self.nets.actor_parameters()), lr=c.actor_lr)
-        self.critic_opt = torch.optim.Adam(list(self.nets.critic_parameters()), lr=c.critic_lr,
-                                           weight_decay=c.critic_weight_decay)
+        self._opts: tuple | None = None
+        self._opt_states: tuple[dict, dict] | None = None
         shape_obs, shape_act = (c.n_points, 3), (c.k, 3)
-        self.buffer = ReplayBuffer(c.buffer_size, shape_obs, shape_act, store_next=c.gamma > 0)
-        self.noise = OrnsteinUhlenbeckNoise(shape_act, c.ou_theta, c.ou_sigma, 0.0, c.ou_dt, c.noise_decay)
+        self._buffer: ReplayBuffer | None = None
+        self.noise = make_noise(c, shape_act)
         self.rng = np.random.default_rng(c.seed)
         self.steps = 0
         """Environment steps taken so far."""
@@ -101,6 +101,44 @@ class DDPG:
         self._env_rng_state: str | None = None
         self._env = None
         self._last_actor_loss = float("nan")
+
+    # --- built when training needs them (inference needs neither: Adam pulls in torch._dynamo) ---
+
+    def _optimizers(self) -> tuple:
+        if self._opts is None:
+            c = self.config
+            actor = torch.optim.Adam(list(self.nets.actor_parameters()), lr=c.actor_lr, eps=c.actor_eps)
+            critic = torch.optim.Adam(list(self.nets.critic_parameters()), lr=c.critic_lr, eps=c.critic_eps,
+                                      weight_decay=c.critic_weight_decay)
+            if self._opt_states is not None:
+                actor.load_state_dict(self._opt_states[0])
+                critic.load_state_dict(self._opt_states[1])
+                self._opt_states = None
+            self._opts = (actor, critic)
+        return self._opts
+
+    @property
+    def actor_opt(self) -> torch.optim.Optimizer:
+        """The actor's Adam (built on first use)."""
+        return self._optimizers()[0]
+
+    @property
+    def critic_opt(self) -> torch.optim.Optimizer:
+        """The critic's Adam (built on first use)."""
+        return self._optimizers()[1]
+
+    def _optimizer_states(self) -> tuple[dict, dict] | None:
+        if self._opts is not None:
+            return self._opts[0].state_dict(), self._opts[1].state_dict()
+        return self._opt_states
+
+    @property
+    def buffer(self) -> ReplayBuffer:
+        """The replay buffer (allocated on first use: the original's holds 2,000 x 6,000 points)."""
+        if self._buffer is None:
+            c = self.config
+            self._buffer = ReplayBuffer(c.buffer_size, (c.n_points, 3), (c.k, 3), store_next=c.gamma > 0)
+        return self._buffer
 
     # --- acting -----------------------------------------------------------------------------
 
@@ -120,7 +158,7 @@ class DDPG:
 
     def _explore(self, obs: np.ndarray) -> np.ndarray:
         c = self.config
-        if self.steps < c.learning_starts:
+        if self.steps < c.learning_starts or c.explore == "random":
             return self.rng.uniform(-1.0, 1.0, size=(c.k, 3)).astype(np.float32)
         a = self.predict(obs) + self.noise(self.rng)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
@@ -138,7 +176,7 @@ class DDPG:
             actions = np.take_along_axis(actions, order[:, :, None], axis=1)
         action = torch.from_numpy(np.ascontiguousarray(actions))
         target_q = torch.from_numpy(batch.reward)
-        if c.gamma > 0 and batch.next_obs is not None and batch.done.min() < 1:
+        if self.target is not None and batch.next_obs is not None and batch.done.min() < 1:
             with torch.no_grad():
                 nxt = torch.from_numpy(batch.next_obs)
                 bootstrap = self.target.q(nxt, self.target.act(nxt))
@@ -147,7 +185,7 @@ class DDPG:
         encoded = self.nets.encode_for_critic(obs)
         features = encoded[0]
         context = self.nets.critic_context(obs)
-        critic_loss = F.mse_loss(self.nets.critic_head(features, action, context), target_q)
+        critic_loss = critic_loss_fn(c.loss)(self.nets.critic_head(features, action, context), target_q)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
@@ -163,14 +201,18 @@ class DDPG:
         if c.action_bound == "invert" and c.actor == "dense":
             proposal = invert_gradients(proposal)
         actor_loss = -self.nets.critic_head(features, proposal, context).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        # Gradients of the actor's weights only: the critic's weight gradients (which backward() would
+        # also compute, to be thrown away) cost as much again on the original's wide critic.
+        params = list(self.nets.actor_parameters())
+        for p, g in zip(params, torch.autograd.grad(actor_loss, params, allow_unused=True)):
+            p.grad = g
         self.actor_opt.step()
 
-        with torch.no_grad():
-            online, target = list(self.nets.parameters()), list(self.target.parameters())
-            torch._foreach_mul_(target, 1.0 - c.rho)
-            torch._foreach_add_(target, online, alpha=c.rho)
+        if self.target is not None:
+            with torch.no_grad():
+                online, target = list(self.nets.parameters()), list(self.target.parameters())
+                torch._foreach_mul_(target, 1.0 - c.rho)
+                torch._foreach_add_(target, online, alpha=c.rho)
         losses = (float(critic_loss.detach()), float(actor_loss.detach()))
         self._last_actor_loss = losses[1]
         if self.updates % 100 == 0:
@@ -237,10 +279,10 @@ class DDPG:
         }
         if training:
             buf = self.buffer.state_dict()
+            opts = self._optimizer_states()
             state["training"] = {
-                "target": self.target.state_dict(),
-                "actor_opt": self.actor_opt.state_dict(),
-                "critic_opt": self.critic_opt.state_dict(),
+                **({} if self.target is None else {"target": self.target.state_dict()}),
+                **({} if opts is None else {"actor_opt": opts[0], "critic_opt": opts[1]}),
                 "buffer": {k: torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v
                            for k, v in buf.items()},
                 "noise": json.dumps(self.noise.state_dict()),
@@ -261,6 +303,39 @@ class DDPG:
         with atomic_path(path) as tmp:
             torch.save(self.state_dict(training), tmp)
         return path
+
+    def load_training_weights(self, state: dict) -> None:
+        """Targets and Adam states from a checkpoint's ``training`` part: the targets when this agent
+        keeps them (a copy of the online networks when the file has none), Adam's applied when the
+        optimizers are built."""
+        training = state.get("training") or {}
+        if self.target is not None:
+            self.target.load_state_dict(training.get("target", state["nets"]))
+        if "actor_opt" in training and "critic_opt" in training:
+            self._opts, self._opt_states = None, (training["actor_opt"], training["critic_opt"])
+
+    def init_from(self, path: str | Path) -> dict:
+        """Start from the weights of a saved policy or checkpoint (``train --init``, the original's
+        ``load_trained_model``): actor and critic, and the targets (the file's, else its online
+        networks); optimizers, buffer and step count start afresh. The networks must have the same
+        shapes; returns what was loaded."""
+        path = Path(path)
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as exc:  # torch raises many kinds for a file that is not one of its own
+            raise InputError(f"--init {path}: not a lidarplace policy checkpoint ({type(exc).__name__})") from None
+        if not isinstance(state, dict) or state.get("format") != FORMAT:
+            raise InputError(f"--init {path}: not a lidarplace policy checkpoint")
+        try:
+            self.nets.load_state_dict(state["nets"])
+            has_target = "target" in (state.get("training") or {})
+            if self.target is not None:
+                self.target.load_state_dict(state["training"]["target"] if has_target else state["nets"])
+        except (KeyError, RuntimeError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise InputError(f"--init {path}: its networks do not fit this run's agent settings ({first})") from None
+        return {"path": str(path), "steps": int(state.get("steps", 0)), "targets": "file" if has_target else "online",
+                "config": state.get("config")}
 
     @classmethod
     def load(cls, path: str | Path, k: int | None = None, n_points: int | None = None) -> "DDPG":
@@ -284,9 +359,7 @@ class DDPG:
             agent.steps = int(state.get("steps", 0))
             training = state.get("training")
             if training is not None:
-                agent.target.load_state_dict(training["target"])
-                agent.actor_opt.load_state_dict(training["actor_opt"])
-                agent.critic_opt.load_state_dict(training["critic_opt"])
+                agent.load_training_weights(state)
                 buf = {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in training["buffer"].items()}
                 agent.buffer.load_state_dict(buf)
                 agent.noise.load_state_dict(json.loads(training["noise"]))
@@ -296,12 +369,20 @@ class DDPG:
                 agent.rewards = [float(r) for r in training["rewards"].tolist()]
                 agent.losses = [tuple(row) for row in training["losses"].tolist()]
                 agent.log = json.loads(training.get("log") or "{}")
-            else:
+            elif agent.target is not None:
                 agent.target.load_state_dict(state["nets"])
         except (KeyError, RuntimeError, ValueError) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise InputError(f"{path}: checkpoint does not match its own config ({first})") from None
         return agent
+
+
+def critic_loss_fn(name: str):
+    """The critic's loss of (prediction, target): mse, or logcosh, mean log(cosh(error)), written as
+    e + softplus(-2 e) - log 2 so that it does not overflow for large errors."""
+    if name == "logcosh":
+        return lambda q, y: torch.mean((q - y) + F.softplus(-2.0 * (q - y)) - math.log(2.0))
+    return F.mse_loss
 
 
 def check_compatible(config: DDPGConfig, k: int | None, n_points: int | None, where: str = "policy") -> None:

@@ -31,6 +31,11 @@
     lifted the same way: continuous, but its per-vehicle search index is large and cached for a few
     vehicles only, so it suits training on few vehicles.
 
+  - ``snap="point"`` (the original's): to the nearest of ``scan_points`` points sampled once per
+    vehicle on its outer surface (seeded: the original's scan of the vehicle), then ``point_lift``
+    metres along that point's outward normal (0.2 m: its ``place_sensor_on_surface``). Any region:
+    ``regions`` does not apply.
+
   The reward is %LO_k of a full evaluation (inter-sensor occlusion included). The episode ends there
   (terminated = True): one-step episodes.
 """
@@ -56,10 +61,16 @@ log = logging.getLogger(__name__)
 
 OBS_LIMIT = 50.0
 """Metres: the observation space's bound on every coordinate (no vehicle is 100 m long)."""
-SNAPS = ("surface", "candidate")
-"""How an action becomes mounts: onto the surface (continuous) or to the nearest mount candidate."""
-ACTION_FRAMES = ("vehicle", "placement")
-"""The box an action's [-1, 1] spans: the vehicle's bounding box or the allowed surface's."""
+SNAPS = ("surface", "candidate", "point")
+"""How an action becomes mounts: onto the surface (continuous), to the nearest mount candidate, or to
+the nearest point of a fixed scan lifted along its normal (the original's)."""
+ACTION_FRAMES = ("vehicle", "placement", "fixed")
+"""The box an action's [-1, 1] spans: the vehicle's bounding box, the allowed surface's, or a fixed
+box in metres (``fixed_box``; by default the original's [-3, 3] x [-3, 3] x [0.5, 3.5])."""
+FIXED_BOX = ((-3.0, -3.0, 0.5), (3.0, 3.0, 3.5))
+"""(lo, hi) metres: the default box of action_frame = fixed (the original's action bounds)."""
+SCAN_SEED = 0
+"""Seed of the fixed scan that snap = point moves sensors onto (one per vehicle)."""
 
 
 def observe(vehicle: Vehicle, n_points: int, rng: np.random.Generator) -> np.ndarray:
@@ -121,6 +132,9 @@ class LidarPlacementEnv(gymnasium.Env):
         action_frame: str = "placement",
         turn: float = 0.0,
         climb: float = 0.0,
+        scan_points: int = 6000,
+        point_lift: float = 0.2,
+        fixed_box=FIXED_BOX,
     ):
         super().__init__()
         if isinstance(vehicles, (str, Path, Vehicle)):
@@ -143,6 +157,12 @@ class LidarPlacementEnv(gymnasium.Env):
         if not 0.0 <= float(climb) < 5.0:
             raise InputError(f"climb is a radius in metres in [0, 5), got {climb}")
         self.climb = float(climb)
+        self.scan_points, self.point_lift = int(scan_points), float(point_lift)
+        self.fixed_box = np.asarray(fixed_box, dtype=np.float64).reshape(2, 3)
+        if self.scan_points < 1 or not 0.0 <= self.point_lift < 5.0 or np.any(self.fixed_box[1] <= self.fixed_box[0]):
+            raise InputError(f"scan_points must be >= 1, point_lift in [0, 5) m and fixed_box lo < hi; got "
+                             f"{scan_points}, {point_lift}, {self.fixed_box.tolist()}")
+        self._scans: dict[int, tuple] = {}
         for v in self.vehicles:
             if np.abs(v.bounds).max() >= OBS_LIMIT:
                 raise InputError(f"{v.name}: larger than the observation space's +-{OBS_LIMIT:g} m")
@@ -185,10 +205,37 @@ class LidarPlacementEnv(gymnasium.Env):
             self._evaluators[index] = Evaluator(self.vehicles[index], self.lidar, self.cylinder, self.metric, self.backend)
         return self._evaluators[index]
 
+    def action_box(self, index: int) -> np.ndarray:
+        """(2, 3) metres: the box the action's [-1, 1] spans on vehicle ``index``."""
+        if self.action_frame == "vehicle":
+            return np.asarray(self.vehicles[index].bounds, dtype=np.float64)
+        if self.action_frame == "fixed":
+            return self.fixed_box
+        return np.asarray(self.search_space(index).bounds, dtype=np.float64)
+
+    def scan(self, index: int) -> tuple:
+        """(points (scan_points, 3), outward normals (scan_points, 3), k-d tree): the fixed scan of
+        vehicle ``index`` that snap = point uses, cached."""
+        if index not in self._scans:
+            from scipy.spatial import cKDTree
+
+            from ..surface import snap_to_surface, surface_points
+
+            points = surface_points(self.vehicles[index], self.scan_points, np.random.default_rng(SCAN_SEED))
+            _, normals = snap_to_surface(self.vehicles[index], points)
+            self._scans[index] = (points, np.asarray(normals, dtype=np.float64), cKDTree(points))
+        return self._scans[index]
+
     def mounts(self, index: int, action) -> list[Mount]:
         """The k mounts an action (k, 3) in [-1, 1] stands for on vehicle ``index``."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.k, 3), -1.0, 1.0)
-        bounds = self.vehicles[index].bounds if self.action_frame == "vehicle" else None
+        if self.snap == "point":
+            lo, hi = self.action_box(index)
+            points, normals, tree = self.scan(index)
+            nearest = tree.query(lo + (a + 1.0) / 2.0 * (hi - lo))[1]
+            centres = points[nearest] + self.point_lift * normals[nearest]
+            return [Mount(*(float(v) for v in c)) for c in centres]
+        bounds = None if self.action_frame == "placement" else self.action_box(index)
         return self.search_space(index).mounts_from_action(a, snap=self.snap, bounds=bounds, climb=self.climb)
 
     def vehicle_index(self, which) -> int:
@@ -240,4 +287,6 @@ class LidarPlacementEnv(gymnasium.Env):
         return {"id": ENV_ID, "vehicles": [v.name for v in self.vehicles], "k": self.k, "n_points": self.n_points,
                 "lidar": self.lidar.to_dict(), "snap": self.snap, "action_frame": self.action_frame, "turn": self.turn, "climb": self.climb, "regions": None if self.regions is None else list(self.regions),
                 "spacing": self.spacing, "cylinder": self.cylinder.to_dict(), "metric": self.metric.to_dict(),
-                "occlude_bodies": self.occlude_bodies}
+                "occlude_bodies": self.occlude_bodies,
+                **({"scan_points": self.scan_points, "point_lift": self.point_lift} if self.snap == "point" else {}),
+                **({"fixed_box": self.fixed_box.tolist()} if self.action_frame == "fixed" else {})}

@@ -17,7 +17,10 @@ shape and the size.
 The actor is a dense head (k x 3 numbers from the whole vehicle's features, the original's) or a
 pointer (each sensor a softmax-weighted mean of the observed points, scored point by point).
 
-The actor's output is kept in [-1, 1] by inverted gradients (default) or a tanh (the original's).
+The actor's output is kept in [-1, 1] by inverted gradients (default), a tanh (Lillicrap et al.'s) or
+a sigmoid scaled to the bounds (the original's). The critic is Lillicrap et al.'s (the action joins
+after the first layer, or at the input) or the original's two branches (state and action through
+layers of their own, then concatenated), with a linear or sigmoid output.
 
 The critic may also read the points near each sensor (``near_points`` > 0): for every sensor the
 ``near_points`` observed points closest to it, as offsets from it in metres, through a shared MLP and a
@@ -44,8 +47,10 @@ FRAMES = ("bounds", "metres")
 """How points are normalised before the encoder."""
 ACTORS = ("dense", "pointer")
 """Actor heads: dense layers to k x 3 numbers, or a soft choice of k observed points."""
-BOUNDS = ("invert", "tanh")
-"""How the actor keeps its action in [-1, 1]: inverted gradients or a tanh squash."""
+BOUNDS = ("invert", "tanh", "sigmoid")
+"""How the actor keeps its action in [-1, 1]: inverted gradients, a tanh squash, or a sigmoid scaled to the bounds."""
+CRITIC_OUTPUTS = ("linear", "sigmoid")
+"""The critic's output unit: Q unbounded, or in (0, 1) like %LO_k (the original's)."""
 
 
 def mlp(sizes: Sequence[int], last_activation: bool = True) -> nn.Sequential:
@@ -124,7 +129,8 @@ def make_encoder(network: str, n_points: int, widths: Sequence[int], frame: str,
 class ActorHead(nn.Module):
     """Features (b, f) -> action (b, k, 3).
 
-    bound : ``tanh`` squashes into (-1, 1) (Lillicrap et al., the original); ``invert`` leaves the
+    bound : ``tanh`` squashes into (-1, 1) (Lillicrap et al.), ``sigmoid`` is 2 sigmoid - 1 (the
+    original's sigmoid scaled to the bounds); ``invert`` leaves the
     output linear and relies on inverted gradients in the update (Hausknecht & Stone 2016) to keep it
     in [-1, 1], so a sensor pushed to the edge of the bounds keeps its gradient (a saturated tanh has
     none, and the policy freezes there). Callers clamp an ``invert`` output to [-1, 1] before use.
@@ -140,6 +146,8 @@ class ActorHead(nn.Module):
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         a = self.out(self.body(features)).view(-1, self.k, 3)
+        if self.bound == "sigmoid":
+            return 2.0 * torch.sigmoid(a) - 1.0  # the original's sigmoid, scaled to the bounds
         return torch.tanh(a) if self.bound == "tanh" else a
 
 
@@ -242,8 +250,11 @@ class CriticHead(nn.Module):
     """
 
     def __init__(self, in_features: int, k: int, hidden: Sequence[int], action_joins: int = 1,
-                 near_points: int = 0, near_widths: Sequence[int] = (32, 64)):
+                 near_points: int = 0, near_widths: Sequence[int] = (32, 64), output: str = "linear"):
         super().__init__()
+        if output not in CRITIC_OUTPUTS:
+            raise ValueError(f"unknown critic output {output!r}; expected one of {', '.join(CRITIC_OUTPUTS)}")
+        self.output = output
         if len(hidden) < 2:
             raise ValueError(f"the critic needs at least two hidden layers, got {tuple(hidden)}")
         if action_joins not in (0, 1):
@@ -266,7 +277,31 @@ class CriticHead(nn.Module):
             if context is None:
                 raise ValueError("this critic reads the points near each sensor: pass the points' local context")
             parts.append(self.near(action, context).flatten(1))
-        return self.out(self.body(torch.cat(parts, dim=1))).squeeze(1)
+        q = self.out(self.body(torch.cat(parts, dim=1))).squeeze(1)
+        return torch.sigmoid(q) if self.output == "sigmoid" else q
+
+
+class BranchCriticHead(nn.Module):
+    """The original's two-branch critic: features (b, f) through ``state_layers``, the action (b, k, 3)
+    through ``action_layers``, concatenated, then ``hidden``, then one output (sigmoid or linear) -> Q (b,).
+    ReLU after every hidden layer; the output layer uniform in +-0.003 (both assumed: not stated)."""
+
+    def __init__(self, in_features: int, k: int, state_layers: Sequence[int], action_layers: Sequence[int],
+                 hidden: Sequence[int], output: str = "sigmoid"):
+        super().__init__()
+        if output not in CRITIC_OUTPUTS:
+            raise ValueError(f"unknown critic output {output!r}; expected one of {', '.join(CRITIC_OUTPUTS)}")
+        self.near, self.output = None, output
+        self.state = mlp([in_features, *state_layers], last_activation=True)
+        self.action = mlp([3 * int(k), *action_layers], last_activation=True) if action_layers else nn.Identity()
+        joined = int(state_layers[-1]) + (int(action_layers[-1]) if action_layers else 3 * int(k))
+        self.body = mlp([joined, *hidden], last_activation=True) if hidden else nn.Identity()
+        self.out = _small_init(nn.Linear(int(hidden[-1]) if hidden else joined, 1))
+
+    def forward(self, features: torch.Tensor, action: torch.Tensor, context=None) -> torch.Tensor:
+        h = torch.cat([self.state(features), self.action(action.flatten(1))], dim=1)
+        q = self.out(self.body(h)).squeeze(1)
+        return torch.sigmoid(q) if self.output == "sigmoid" else q
 
 
 class ActorCritic(nn.Module):
@@ -276,7 +311,8 @@ class ActorCritic(nn.Module):
                  actor_hidden: Sequence[int] = (256, 256), critic_hidden: Sequence[int] = (256, 256),
                  frame: str = "bounds", point_scale: float = 5.0, shared_encoder: bool = True,
                  action_bound: str = "invert", action_joins: int = 1, near_points: int = 0,
-                 near_widths: Sequence[int] = (32, 64), actor: str = "dense"):
+                 near_widths: Sequence[int] = (32, 64), actor: str = "dense", critic_state_layers: Sequence[int] = (),
+                 critic_action_layers: Sequence[int] = (), critic_output: str = "linear"):
         super().__init__()
         if actor not in ACTORS:
             raise ValueError(f"unknown actor {actor!r}; expected one of {', '.join(ACTORS)}")
@@ -293,7 +329,10 @@ class ActorCritic(nn.Module):
             self.actor_head = PointerHead(f, int(point_widths[-1]), k, actor_hidden)
         else:
             self.actor_head = ActorHead(f, k, actor_hidden, action_bound)
-        self.critic_head = CriticHead(f, k, critic_hidden, action_joins, near_points, near_widths)
+        if critic_state_layers:
+            self.critic_head = BranchCriticHead(f, k, critic_state_layers, critic_action_layers, critic_hidden, critic_output)
+        else:
+            self.critic_head = CriticHead(f, k, critic_hidden, action_joins, near_points, near_widths, critic_output)
 
     # --- the pieces an update needs ---------------------------------------------------------
 
@@ -344,9 +383,9 @@ class ActorCritic(nn.Module):
         return self.act(points)
 
 
-def build_networks(config, seed: int) -> tuple[ActorCritic, ActorCritic]:
-    """The online networks and their target copy, initialised from ``seed`` without touching torch's
-    global random state."""
+def build_networks(config, seed: int) -> tuple[ActorCritic, ActorCritic | None]:
+    """The online networks and their target copy (None when ``config.gamma`` = 0: the targets would
+    never be read), initialised from ``seed`` without touching torch's global random state."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         nets = ActorCritic(
@@ -355,8 +394,15 @@ def build_networks(config, seed: int) -> tuple[ActorCritic, ActorCritic]:
             point_scale=config.point_scale, shared_encoder=config.shared_encoder,
             action_bound=config.action_bound, action_joins=config.action_joins,
             near_points=config.critic_near_points, near_widths=config.critic_near_widths, actor=config.actor,
+            critic_state_layers=config.critic_state_layers, critic_action_layers=config.critic_action_layers,
+            critic_output=config.critic_output,
         )
+    return nets, (target_copy(nets) if config.gamma > 0 else None)
+
+
+def target_copy(nets: ActorCritic) -> ActorCritic:
+    """A frozen copy of ``nets`` (the target networks)."""
     target = copy.deepcopy(nets)
     for p in target.parameters():
         p.requires_grad_(False)
-    return nets, target
+    return target

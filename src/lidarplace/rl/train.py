@@ -1,27 +1,26 @@
-"""Training runs and the use of trained policies.
+"""Training runs: a small loop over named steps (:mod:`lidarplace.rl.callbacks`).
 
 A run directory holds::
 
     config.json      what was asked (written first, checked on resume)
     checkpoint.pt    everything needed to resume (atomic; every ``checkpoint_every`` steps)
     policy.pt        the trained policy alone (small: what ``lidarplace place`` loads)
+    best.pt          the best-scoring greedy policy of the scorings (``--keep best``)
     tensorboard/     TensorBoard event files (reward, losses, noise scale, speed)
     curve.png        the training curve; its data is in result.json under ``curve``
+    q_grid.npz       the critic's Q and the true %LO_k over a grid of positions (Fig. 4.2)
+    path.npz         every step's placement (the action path, Figs. 4.4 / 4.7)
     result.json      the outcome (written last)
 
 Running ``train`` again on the same directory resumes from the checkpoint (and may extend
-``steps``); a resumed run gives the same policy as an uninterrupted one.
+``steps``); a resumed run gives the same policy as an uninterrupted one. ``init`` starts a new run
+from another run's (or a policy file's) networks, as the original's ``load_trained_model``.
 """
 
 from __future__ import annotations
 
-import csv
 import logging
-import math
-import time
 from dataclasses import dataclass, field
-from fractions import Fraction
-from importlib import resources
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -29,126 +28,17 @@ import numpy as np
 
 from ..errors import InputError
 from ..runio import atomic_path, read_json, write_json_atomic, write_run
-from ..vehicle import Vehicle, load_vehicle
-from .config import DDPGConfig
+from . import callbacks as cb
+from .config import ORIGINAL, ORIGINAL_TRAIN, ORIGINAL_UNMAPPED, PRESETS, DDPGConfig
+from .policy import DEFAULT_POLICY, default_policy_path, load_policy, place, policy_env, policy_path
+from .vehicles import (MESH_SUFFIXES, VehicleSpec, augment_specs, library_vehicles, parse_fraction, resolve_vehicles,
+                       split_holdout, vehicles_in_dir)
 
 log = logging.getLogger(__name__)
 
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf", ".dae")
-"""Mesh files a --vehicles DIR contributes."""
 CURVE_WINDOW = 100
 """Steps per point of the reward curve (the mean reward over each window)."""
 
-
-# --- vehicles ------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class VehicleSpec:
-    """How to load one training vehicle: a library name or a mesh file with its import options."""
-
-    spec: str
-    """Library name or mesh path."""
-    options: tuple[tuple[str, object], ...] = ()
-    """Importer options (scale, up, forward) for a mesh path, from a manifest.csv."""
-
-    def load(self) -> Vehicle:
-        return load_vehicle(self.spec, **dict(self.options))
-
-    def to_dict(self) -> dict:
-        return {"spec": self.spec, "options": dict(self.options)}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "VehicleSpec":
-        return cls(d["spec"], tuple(sorted(d.get("options", {}).items())))
-
-
-def library_vehicles() -> list[str]:
-    """The library's blueprint vehicles (the test box is not one of them)."""
-    from .. import library
-
-    return [n for n in library.names() if n != library.BOX]
-
-
-def vehicles_in_dir(path: Path) -> list[VehicleSpec]:
-    """Mesh files under ``path``: the rows of its manifest.csv when it has one (with their scale and
-    axes), else every mesh file (importer defaults)."""
-    manifest = path / "manifest.csv"
-    if manifest.is_file():
-        with manifest.open(newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
-        out = []
-        for row in rows:
-            opts = {}
-            if row.get("scale_to_m"):
-                opts["scale"] = float(row["scale_to_m"])
-            if row.get("up_axis"):
-                opts["up"] = row["up_axis"].strip()
-            if row.get("length_axis"):
-                axis = row["length_axis"].strip()
-                opts["forward"] = axis if axis[:1] in "+-" else "+" + axis
-            out.append(VehicleSpec(str(path / row["path"]), tuple(sorted(opts.items()))))
-        return out
-    files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
-    return [VehicleSpec(str(p)) for p in files]
-
-
-def resolve_vehicles(text: str) -> list[VehicleSpec]:
-    """Comma-separated parts, each ``library`` (its 34 blueprints), a directory of meshes (its
-    manifest.csv rows, else every mesh file) or one library name / mesh path; repeats dropped."""
-    text = text.strip()
-    parts = [part.strip() for part in text.split(",") if part.strip()]
-    if not parts:
-        raise InputError("--vehicles: give `library`, a directory of meshes, or NAME,NAME,...")
-    specs: list[VehicleSpec] = []
-    for part in parts:
-        if part == "library":
-            specs += [VehicleSpec(n) for n in library_vehicles()]
-        elif Path(part).is_dir():
-            found = vehicles_in_dir(Path(part))
-            if not found:
-                raise InputError(f"--vehicles {part}: no mesh files ({', '.join(MESH_SUFFIXES)}) in the directory")
-            specs += found
-        else:
-            specs.append(VehicleSpec(part))
-    return list(dict.fromkeys(specs))
-
-
-def parse_fraction(text: str | float) -> float:
-    """``1/3``, ``0.25`` or ``0`` -> a fraction in [0, 1)."""
-    try:
-        value = float(Fraction(str(text).strip()))
-    except (ValueError, ZeroDivisionError):
-        raise InputError(f"--holdout {text!r}: expected a fraction such as 1/3 or 0.25") from None
-    if not 0 <= value < 1:
-        raise InputError(f"--holdout {text!r}: must be at least 0 and below 1")
-    return value
-
-
-def split_holdout(specs: Sequence[VehicleSpec], fraction: float, seed: int) -> tuple[list[VehicleSpec], list[VehicleSpec]]:
-    """(training, held out): a seeded random ``fraction`` of the vehicles is held out (at least one trains)."""
-    n_hold = min(len(specs) - 1, int(math.floor(fraction * len(specs) + 0.5)))
-    if n_hold <= 0:
-        return list(specs), []
-    order = np.random.default_rng(seed).permutation(len(specs))
-    held = set(order[:n_hold].tolist())
-    return [s for i, s in enumerate(specs) if i not in held], [s for i, s in enumerate(specs) if i in held]
-
-
-def augment_specs(train_specs: Sequence[VehicleSpec], count: int, seed: int) -> list[VehicleSpec]:
-    """``count`` random variants of the library blueprints among ``train_specs`` (none of a held-out
-    vehicle, so the held-out ones stay unseen), cycling through them, seeded by ``seed``."""
-    if count <= 0:
-        return []
-    from .. import library
-
-    bases = [s.spec for s in train_specs if s.spec in library.names() and s.spec != library.BOX]
-    if not bases:
-        raise InputError("--augment varies library blueprints: the training vehicles hold none "
-                         "(add `library` or blueprint names to --vehicles)")
-    return [VehicleSpec(name) for name in library.variant_names(bases, count, seed)]
-
-
-# --- the run -------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -169,7 +59,8 @@ class TrainConfig:
     lidar: str = "thesis"
     """LiDAR preset of every sensor."""
     snap: str = "candidate"
-    """Action to mounts: candidate (nearest 5 cm mount candidate) or surface (nearest surface point); see env.py."""
+    """Action to mounts: candidate (nearest 5 cm mount candidate), surface (nearest surface point) or point
+    (nearest scan point + point_lift along its normal, the original's); see env.py."""
     regions: tuple[str, ...] | None = ("roof",)
     """Surface regions allowed (None: every region of the outer surface)."""
     turn: float = 0.5
@@ -182,7 +73,8 @@ class TrainConfig:
     ambulance 98.5% against 92.6%; 0.3 m gives the same mean and moves the fire truck's sensors
     off its ladder (87.2%)."""
     action_frame: str = "placement"
-    """The box the action's [-1, 1] spans: placement (the allowed surface's) or vehicle (its bounding box, the points' frame); see env.py."""
+    """The box the action's [-1, 1] spans: placement (the allowed surface's), vehicle (its bounding box,
+    the points' frame) or fixed (the original's [-3, 3] x [-3, 3] x [0.5, 3.5] m); see env.py."""
     agent: DDPGConfig = field(default_factory=DDPGConfig)
     """The agent's hyperparameters (k, point count and seed among them)."""
     checkpoint_every: int = 500
@@ -194,14 +86,26 @@ class TrainConfig:
     keep: str = "best"
     """Which weights become policy.pt: best (the greedy policy that scored highest on the training
     vehicles at the evaluations: DDPG's score swings from one evaluation to the next) or last."""
+    scan_points: int = 6000
+    """Points of the fixed scan that snap = point moves sensors onto (the original's 6,000)."""
+    point_lift: float = 0.2
+    """Metres a sensor is lifted along the normal with snap = point (the original's 0.2)."""
+    preset: str = "default"
+    """Which settings the run started from: default (ours) or original (the original's code, see config.py)."""
+    init: str | None = None
+    """A policy or run (``--init``) whose actor, critic and targets a new run starts from (None: fresh weights)."""
 
     def __post_init__(self) -> None:
         if self.steps < 1:
             raise InputError(f"--steps must be at least 1, got {self.steps}")
         if self.augment < 0:
             raise InputError(f"--augment must be at least 0, got {self.augment}")
-        if self.action_frame not in ("vehicle", "placement"):
-            raise InputError(f"--action-frame must be vehicle or placement, got {self.action_frame!r}")
+        if self.action_frame not in ("vehicle", "placement", "fixed"):
+            raise InputError(f"--action-frame must be vehicle, placement or fixed, got {self.action_frame!r}")
+        if self.snap not in ("candidate", "surface", "point"):
+            raise InputError(f"--snap must be candidate, surface or point, got {self.snap!r}")
+        if self.preset not in PRESETS:
+            raise InputError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         if self.checkpoint_every < 1 or self.eval_every < 0 or self.eval_vehicles < 0:
             raise InputError("checkpoint_every must be >= 1, eval_every and eval_vehicles >= 0")
         if self.action_frame != "vehicle" and (self.agent.actor == "pointer" or self.agent.critic_near_points > 0):
@@ -219,7 +123,8 @@ class TrainConfig:
                 "snap": self.snap, "regions": None if self.regions is None else list(self.regions),
                 "action_frame": self.action_frame, "turn": self.turn, "climb": self.climb, "agent": self.agent.to_dict(),
                 "checkpoint_every": self.checkpoint_every, "eval_every": self.eval_every,
-                "eval_vehicles": self.eval_vehicles, "keep": self.keep}
+                "eval_vehicles": self.eval_vehicles, "keep": self.keep, "scan_points": self.scan_points,
+                "point_lift": self.point_lift, "preset": self.preset, "init": self.init}
 
     def same_run(self) -> dict:
         """The settings a resumed run must share with the original (steps may grow)."""
@@ -231,8 +136,9 @@ class TrainConfig:
 def make_env(specs: Sequence[VehicleSpec], cfg: TrainConfig):
     from .env import LidarPlacementEnv
 
-    return LidarPlacementEnv([s.load() for s in specs], k=cfg.agent.k, n_points=cfg.agent.n_points,
-                             lidar=cfg.lidar, snap=cfg.snap, regions=cfg.regions, action_frame=cfg.action_frame, turn=cfg.turn, climb=cfg.climb)
+    return LidarPlacementEnv([s.load() for s in specs], k=cfg.agent.k, n_points=cfg.agent.n_points, lidar=cfg.lidar,
+                             snap=cfg.snap, regions=cfg.regions, action_frame=cfg.action_frame, turn=cfg.turn,
+                             climb=cfg.climb, scan_points=cfg.scan_points, point_lift=cfg.point_lift)
 
 
 def greedy_scores(agent, env, indices: Sequence[int], seed: int) -> list[float]:
@@ -287,6 +193,55 @@ def plot_curve(curve: dict, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def preset_config(name: str, **changes) -> TrainConfig:
+    """The TrainConfig of a preset (``default`` or ``original``: :data:`ORIGINAL` and
+    :data:`ORIGINAL_TRAIN`), with ``changes`` on top (``agent`` as a dict of DDPGConfig changes)."""
+    if name not in PRESETS:
+        raise InputError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
+    agent_changes = dict(changes.pop("agent", {}) or {})
+    if name == "original":
+        train_keys = {k: v for k, v in ORIGINAL_TRAIN.items() if k not in ("episodes", "episode_steps")}
+        agent = DDPGConfig(**ORIGINAL).replace(**agent_changes)
+        return TrainConfig(**{**train_keys, "preset": name, **changes, "agent": agent})
+    return TrainConfig(**{"preset": name, **changes, "agent": DDPGConfig().replace(**agent_changes)})
+
+
+def _check_same_run(out: Path, cfg: TrainConfig, config: dict) -> None:
+    """Refuse to resume a run folder that holds a run with other settings (InputError naming them)."""
+    old = read_json(out / "config.json") if (out / "config.json").is_file() else None
+    if old is None:
+        return
+    bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every",
+                   "eval_vehicles", "keep", "init")
+    # Keys runs from before an option lack, with the value they ran with.
+    before = {"augment": 0, "climb": 0.0, "preset": "default", "init": None, "scan_points": 6000, "point_lift": 0.2}
+    old_cfg = {**before, **{k: v for k, v in old.items() if k not in bookkeeping}}
+    new_cfg = {k: v for k, v in cfg.same_run().items() if k not in bookkeeping}
+    old_agent = {**DDPGConfig().to_dict(), **(old_cfg.get("agent") or {})}
+    if isinstance(old_cfg.get("agent"), dict):
+        old_cfg["agent"] = old_agent
+    diff = sorted(k for k in set(old_cfg) | set(new_cfg) if old_cfg.get(k) != new_cfg.get(k))
+    if diff or old.get("train_vehicles") != config["train_vehicles"]:
+        what = ", ".join(diff) if diff else "train_vehicles"
+        raise InputError(f"{out}: holds a run with other settings ({what}); resume it as it was or use another --out")
+
+
+def _start_agent(cfg: TrainConfig, env, held_specs, out: Path):
+    """A new agent for ``env`` (from ``cfg.init``'s networks when given); returns (agent, init record or None)."""
+    from .ddpg import DDPG
+
+    agent = DDPG(cfg.agent, meta={"env": env.describe(), "train_vehicles": [v.name for v in env.vehicles],
+                                  "holdout_vehicles": [s.spec for s in held_specs], "vehicles": cfg.vehicles})
+    if cfg.init is None:
+        return agent, None
+    source = policy_path(cfg.init)
+    if source.resolve().parent == out.resolve():
+        raise InputError(f"--init {cfg.init}: that is this run's own folder (run the same command to resume instead)")
+    init = agent.init_from(source)
+    agent.log["init"] = {k: v for k, v in init.items() if k != "config"}
+    return agent, agent.log["init"]
+
+
 def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
           on_step: Callable[[dict], None] | None = None) -> dict:
     """Train (or resume) the run in ``out_dir``; returns result.json's content."""
@@ -300,97 +255,66 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     train_specs += augment_specs(train_specs, cfg.augment, cfg.agent.seed)
     config = {"command": "train", **cfg.to_dict(), "train_vehicles": [s.to_dict() for s in train_specs],
               "holdout_vehicles": [s.to_dict() for s in held_specs]}
-
+    agent = None
     if checkpoint.is_file():
-        old = read_json(out / "config.json") if (out / "config.json").is_file() else None
-        if old is not None:
-            bookkeeping = ("command", "steps", "train_vehicles", "holdout_vehicles", "checkpoint_every", "eval_every",
-                           "eval_vehicles", "keep")
-            old_cfg = {"augment": 0, "climb": 0.0, **{k: v for k, v in old.items() if k not in bookkeeping}}  # runs from before --augment and --climb
-            new_cfg = {k: v for k, v in cfg.same_run().items() if k not in bookkeeping}
-            diff = sorted(k for k in set(old_cfg) | set(new_cfg) if old_cfg.get(k) != new_cfg.get(k))
-            if diff or old.get("train_vehicles") != config["train_vehicles"]:
-                what = ", ".join(diff) if diff else "train_vehicles"
-                raise InputError(f"{out}: holds a run with other settings ({what}); resume it as it was or use another --out")
+        _check_same_run(out, cfg, config)
         agent = DDPG.load(checkpoint)
         log.info("resuming %s at step %d of %d", out, agent.steps, cfg.steps)
-    else:
-        agent = None
-    write_json_atomic(out / "config.json", config)
-
     env = make_env(train_specs, cfg)
     if agent is None:
-        agent = DDPG(cfg.agent, meta={"env": env.describe(), "train_vehicles": [v.name for v in env.vehicles],
-                                      "holdout_vehicles": [s.spec for s in held_specs], "vehicles": cfg.vehicles})
+        agent, _ = _start_agent(cfg, env, held_specs, out)
+    write_json_atomic(out / "config.json", config)
+
     eval_indices = list(range(min(cfg.eval_vehicles or len(env.vehicles), len(env.vehicles))))
-    best_snapshot = out / "best.pt"
+    timing = cb.Timing(agent)
+    steps = [timing, cb.ActionPath(),
+             cb.GreedyScoring(lambda a: np.mean(greedy_scores(a, env, eval_indices, seed=cfg.agent.seed + 1)),
+                              cfg.eval_every, cfg.steps, out / "best.pt"),
+             cb.TensorBoard(out, agent, cfg.steps)]
+    saver = cb.Checkpoint(agent, checkpoint, cfg.checkpoint_every, cfg.steps, timing)
+    steps.append(saver)
+    if progress:
+        steps.append(cb.Progress(agent.steps, cfg.steps))
+    if on_step is not None:
+        steps.append(cb.Hook(on_step))
+    cb.run(agent, env, cfg.steps, steps, checkpoint=saver)
 
-    from torch.utils.tensorboard import SummaryWriter
+    kept, kept_step = _keep(out, agent, cfg.keep)
+    result = _result(out, cfg, agent, kept, kept_step, env, eval_indices, held_specs, timing.timing)
+    write_run(out, config, result)
+    return read_json(out / "result.json")
 
-    writer = SummaryWriter(log_dir=str(out / "tensorboard"), purge_step=agent.steps + 1 if agent.steps else None)
-    timing = agent.log.setdefault("timing", {"env_seconds": 0.0, "update_seconds": 0.0, "wall_seconds": 0.0})
-    window: list[float] = []
-    t_start = time.perf_counter()
-    wall_before = timing["wall_seconds"]
-    bar = _progress(progress)
 
-    def checkpoint_now() -> None:
-        timing["wall_seconds"] = wall_before + time.perf_counter() - t_start
-        agent.save(checkpoint)
+def _keep(out: Path, agent, keep: str):
+    """Write policy.pt: the best greedy snapshot (``keep = best``, when it beat the last) or the last weights."""
+    from .ddpg import DDPG
 
-    def callback(a, report: dict):
-        step = report["step"]
-        timing["env_seconds"] += report["env_seconds"]
-        timing["update_seconds"] += report["update_seconds"]
-        window.append(report["reward"])
-        if step % 10 == 0 or step == cfg.steps:
-            writer.add_scalar("reward/mean10", float(np.mean(window)), step)
-            window.clear()
-            if not math.isnan(report["critic_loss"]):
-                writer.add_scalar("loss/critic", report["critic_loss"], step)
-                writer.add_scalar("loss/actor", report["actor_loss"], step)
-            writer.add_scalar("explore/noise_scale", report["noise_scale"], step)
-            writer.add_scalar("speed/env_ms", report["env_seconds"] * 1e3, step)
-            writer.add_scalar("speed/update_ms", report["update_seconds"] * 1e3, step)
-        if (cfg.eval_every and step % cfg.eval_every == 0) or step == cfg.steps:
-            score = float(np.mean(greedy_scores(a, env, eval_indices, seed=cfg.agent.seed + 1)))
-            a.log.setdefault("greedy", []).append([step, score])
-            writer.add_scalar("reward/greedy", score, step)
-            if score > a.log.get("best", [0, -1.0])[1]:
-                a.save(best_snapshot, training=False)
-                a.log["best"] = [step, score]
-        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
-            checkpoint_now()
-        if bar is not None:
-            bar.update(step, report["reward"])
-        if on_step is not None:
-            on_step(report)
-
-    try:
-        if bar is not None:
-            bar.start(agent.steps, cfg.steps)
-        agent.learn(env, cfg.steps, callback)
-    except KeyboardInterrupt:
-        checkpoint_now()
-        raise
-    finally:
-        if bar is not None:
-            bar.stop()
-        writer.close()
     best_step, best_score = agent.log.get("best", [agent.steps, -1.0])
     last_score = agent.log["greedy"][-1][1] if agent.log.get("greedy") else -1.0
-    if cfg.keep == "best" and best_snapshot.is_file() and best_score > last_score:
-        kept = DDPG.load(best_snapshot)
+    if keep == "best" and (out / "best.pt").is_file() and best_score > last_score:
+        kept = DDPG.load(out / "best.pt")
         kept.save(out / "policy.pt", training=False)
-    else:
-        kept, best_step = agent, agent.steps
-        agent.save(out / "policy.pt", training=False)
+        return kept, int(best_step)
+    agent.save(out / "policy.pt", training=False)
+    return agent, agent.steps
+
+
+def _result(out: Path, cfg: TrainConfig, agent, kept, kept_step: int, env, eval_indices, held_specs, timing) -> dict:
+    """The curve, the figures' arrays (q_grid.npz, path.npz) and the final scores: result.json's content."""
+    from .diagnostics import correlations, path_arrays, q_grid, save_npz
 
     curve = _curve(agent)
-    plot_curve(curve, out / "curve.png", f"DDPG on {len(train_specs)} vehicle(s), k = {cfg.agent.k}")
+    plot_curve(curve, out / "curve.png", f"{out.name}: DDPG on {len(env.vehicles)} vehicle(s), k = {cfg.agent.k}")
     final_train = greedy_scores(kept, env, eval_indices, seed=cfg.agent.seed + 2)
-    result = {
+    grid = q_grid(kept, env, 0, seed=cfg.agent.seed + 3)
+    save_npz(out / "q_grid.npz", grid)
+    path = path_arrays(agent.log.get("path", []))
+    save_npz(out / "path.npz", {**path, "vehicles": np.array([v.name for v in env.vehicles])})
+    return {
         "kind": "train",
+        "preset": cfg.preset,
+        **({"unmapped": list(ORIGINAL_UNMAPPED)} if cfg.preset == "original" else {}),
+        "init": agent.log.get("init"),
         "steps": agent.steps,
         "updates": agent.updates,
         "train_vehicles": [v.name for v in env.vehicles],
@@ -398,117 +322,18 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
         "final_greedy": {"train_mean": float(np.mean(final_train)),
                          "per_vehicle": {env.vehicles[i].name: float(s) for i, s in zip(eval_indices, final_train)}},
         "curve": curve,
+        "q_grid": {"file": "q_grid.npz", "vehicle": grid["vehicle"], "size": int(len(grid["ax"])),
+                   **correlations(grid["q"], grid["true"])},
+        "path": {"file": "path.npz", "steps": int(len(path["step"]))},
         "timings": {**timing, "steps_per_second": agent.steps / max(timing["wall_seconds"], 1e-9)},
         "policy": "policy.pt",
-        "policy_step": int(best_step),
+        "policy_step": int(kept_step),
         "checkpoint": "checkpoint.pt",
         "agent": agent.config.to_dict(),
         "env": env.describe(),
     }
-    write_run(out, config, result)
-    return read_json(out / "result.json")
 
 
-class _progress:
-    """A rich progress bar over training steps (None when disabled)."""
-
-    def __new__(cls, enabled: bool):
-        if not enabled:
-            return None
-        return super().__new__(cls)
-
-    def __init__(self, enabled: bool):
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-        self._p = Progress(TextColumn("training"), BarColumn(), MofNCompleteColumn(),
-                           TextColumn("reward {task.fields[reward]:.3f}"), TimeRemainingColumn(), transient=True)
-        self._task = None
-
-    def start(self, done: int, total: int) -> None:
-        self._p.start()
-        self._task = self._p.add_task("train", total=total, completed=done, reward=float("nan"))
-
-    def update(self, step: int, reward: float) -> None:
-        self._p.update(self._task, completed=step, reward=reward)
-
-    def stop(self) -> None:
-        self._p.stop()
-
-
-# --- using a policy ------------------------------------------------------------------------
-
-DEFAULT_POLICY = "default"
-"""--policy value naming the policy shipped with the package."""
-
-
-def default_policy_path() -> Path:
-    return Path(str(resources.files("lidarplace") / "data" / "policies" / "default" / "policy.pt"))
-
-
-def policy_path(spec: str | Path) -> Path:
-    """The policy file of ``default``, a run directory (its policy.pt, else checkpoint.pt) or a file."""
-    if str(spec) == DEFAULT_POLICY:
-        path = default_policy_path()
-        if not path.is_file():
-            raise InputError("no default policy in this build (data/policies/default/policy.pt); "
-                             "train one with `lidarplace train` and pass --policy RUN_DIR")
-        return path
-    path = Path(spec)
-    if path.is_dir():
-        for name in ("policy.pt", "checkpoint.pt"):
-            if (path / name).is_file():
-                return path / name
-        raise InputError(f"{path}: no policy.pt or checkpoint.pt (not a finished or started training run)")
-    if not path.exists():
-        raise InputError(f"--policy {spec}: no such run directory or policy file")
-    return path
-
-
-def load_policy(spec: str | Path, k: int | None = None, n_points: int | None = None):
-    """A trained agent from ``default``, a run directory or a policy file, refusing one made for
-    another k or point count (InputError naming the mismatch)."""
-    from .ddpg import DDPG
-
-    return DDPG.load(policy_path(spec), k=k, n_points=n_points)
-
-
-def policy_env(agent, vehicle: Vehicle, lidar: str | None = None, climb: float | None = None):
-    """A one-vehicle environment with the settings the policy was trained with (``climb``: another
-    climb radius, metres, instead of the policy's own)."""
-    from .env import LidarPlacementEnv
-
-    env_meta = agent.meta.get("env", {})
-    return LidarPlacementEnv(
-        [vehicle], k=agent.config.k, n_points=agent.config.n_points,
-        lidar=lidar or env_meta.get("lidar", {}).get("name", "thesis"),
-        snap=env_meta.get("snap", "candidate"), regions=env_meta.get("regions", ("roof",)),
-        spacing=env_meta.get("spacing", 0.05),
-        # Policies from before the option learned in the placement frame.
-        action_frame=env_meta.get("action_frame", "placement"),
-        climb=env_meta.get("climb", 0.0) if climb is None else climb,  # before the option: plain snapping
-    )
-
-
-def place(agent, vehicle: Vehicle, seed: int = 0, lidar: str | None = None, env=None, climb: float | None = None) -> dict:
-    """One forward pass of the policy on a fresh point sample of ``vehicle``, then a full evaluation.
-
-    env : a :func:`policy_env` of this vehicle to reuse (its search space and ray-cast scene);
-    lidar, climb : instead of the policy's own (see :func:`policy_env`), when no env is given.
-    Returns mounts, score, the Evaluation and inference seconds (the forward pass alone).
-    """
-    from .env import observe
-
-    env = env or policy_env(agent, vehicle, lidar, climb)
-    obs = observe(vehicle, agent.config.n_points, np.random.default_rng(seed))
-    t0 = time.perf_counter()
-    action = agent.predict(obs)
-    t1 = time.perf_counter()
-    mounts = env.mounts(0, action)
-    t2 = time.perf_counter()
-    evaluation = env.evaluator(0).evaluate(mounts, check=False, occlude_bodies=True)
-    return {"mounts": mounts, "score": evaluation.score, "evaluation": evaluation, "action": action,
-            "inference_seconds": t1 - t0, "mapping_seconds": t2 - t1, "env": env}
-
-
-__all__ = ["TrainConfig", "VehicleSpec", "load_policy", "place", "policy_path", "resolve_vehicles",
-           "split_holdout", "train"]
+__all__ = ["DEFAULT_POLICY", "MESH_SUFFIXES", "TrainConfig", "VehicleSpec", "augment_specs", "default_policy_path",
+           "library_vehicles", "load_policy", "parse_fraction", "place", "policy_env", "policy_path", "preset_config",
+           "resolve_vehicles", "split_holdout", "train", "vehicles_in_dir"]
