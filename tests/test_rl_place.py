@@ -53,9 +53,11 @@ def test_refine_never_loses(run_dir, capsys):
     capsys.readouterr()
     assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--refine", "--refine-budget", "3000", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    r = data["refined"]
-    assert r["policy_score"] == pytest.approx(data["score"])
-    assert r["score"] >= data["score"] and r["evaluations"] > 0 and len(r["mounts"]) == 4
+    r, one = data["refined"], data["one_pass"]
+    # the refined placement is the answer; the policy's one pass stands beside it
+    assert data["score"] == r["score"] and data["mounts"] == r["mounts"]
+    assert r["policy_score"] == pytest.approx(one["score"])
+    assert r["score"] >= one["score"] and r["evaluations"] > 0 and len(r["mounts"]) == 4 == len(one["mounts"])
     # the kept answer is the best of the policy's, the cached local search's and the full-score refinement's
     assert r["score"] == max(r["policy_score"], r["local_score"], r["occlusion_score"])
     assert r["full_evaluations"] > 1

@@ -36,9 +36,15 @@ class MetricSpec:
     """For binary: a cell counts when at least this many sensors see it."""
     sectors: tuple[tuple[str, float], ...] = ()
     """Per-sector weights, e.g. (("front", 2.0),); sectors not named weigh 1."""
+    normalisation: str = "weights"
+    """weights (ours: a sector-weighted sum over the weights' sum; the multi-resolution area over the
+    grid range, so both lie in [0, 1]) or cells (Berens et al.'s: over the cell count; the raw area)."""
 
     def to_dict(self) -> dict:
-        return {"weighting": self.weighting, "threshold": self.threshold, "sectors": dict(self.sectors)}
+        d = {"weighting": self.weighting, "threshold": self.threshold, "sectors": dict(self.sectors)}
+        if self.normalisation != "weights":  # only when asked: keeps the keys of earlier runs and caches
+            d["normalisation"] = self.normalisation
+        return d
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,7 +187,7 @@ class Evaluator:
         counts = counts_from_visibility(vis)
         score = occupancy(
             counts, len(mounts), self.metric.weighting, self.metric.threshold,
-            sector_weights(self.cylinder, dict(self.metric.sectors)),
+            sector_weights(self.cylinder, dict(self.metric.sectors)), self.metric.normalisation,
         )
         t3 = time.perf_counter()
         return Evaluation(
@@ -199,8 +205,9 @@ class Evaluator:
             cyl = self.cylinder.with_grid(g, max(1, round(g / 15)))
             counts = counts_from_visibility(self.visibility(mounts, cylinder=cyl))
             scores.append(occupancy(counts, len(mounts), self.metric.weighting, self.metric.threshold,
-                                    sector_weights(cyl, dict(self.metric.sectors))))
-        return {"grids": list(grids), "scores": scores, "area": multires_area(np.array(grids), np.array(scores))}
+                                    sector_weights(cyl, dict(self.metric.sectors)), self.metric.normalisation))
+        area = multires_area(np.array(grids), np.array(scores), normalised=self.metric.normalisation == "weights")
+        return {"grids": list(grids), "scores": scores, "area": area}
 
 
 _EVALUATORS: "OrderedDict[tuple, Evaluator]" = OrderedDict()

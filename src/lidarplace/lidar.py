@@ -220,6 +220,20 @@ def _presets() -> dict[str, LidarModel]:
             name="thesis",
             source="The original work's CARLA setting: 128 channels, +20/-30 deg, 15 m, 4e6 pts/s, 60 Hz",
         ),
+        # Berens et al.'s GeneticOpt (github.com/BerensRWU/GeneticOpt, opt_multiple.py: create_sensor):
+        # sensor.lidar.ray_cast with channels 16, upper_fov 15, lower_fov -15, points_per_second
+        # 300000, rotation_frequency 20, range 50 (dropoff and attenuation 0): 937 azimuths.
+        "geneticopt": LidarModel(
+            name="geneticopt",
+            channels=16,
+            range=50.0,
+            points_per_second=300_000,
+            rotation_frequency=20.0,
+            upper_fov=15.0,
+            lower_fov=-15.0,
+            source="Berens et al.'s GeneticOpt CARLA setting (opt_multiple.py create_sensor): 16 ch, +15/-15 deg, "
+                   "50 m, 3e5 pts/s, 20 Hz",
+        ),
         "carla-default": LidarModel(
             name="carla-default",
             channels=32,
@@ -235,7 +249,7 @@ def _presets() -> dict[str, LidarModel]:
     return presets
 
 
-PRESET_NAMES = ("thesis", "carla-default", "vlp16", "hdl32e", "hdl64e", "os1-64", "os1-128")
+PRESET_NAMES = ("thesis", "geneticopt", "carla-default", "vlp16", "hdl32e", "hdl64e", "os1-64", "os1-128")
 
 
 def get_lidar(name_or_model: str | LidarModel) -> LidarModel:

@@ -189,19 +189,30 @@ def sector_weights(cylinder: Cylinder, weights: dict[str, float] | None) -> np.n
     return w[sector]
 
 
+NORMALISATIONS = ("weights", "cells")
+"""How a sector-weighted score is normalised: by the sum of the cell weights (ours: 1 when every cell
+scores 1) or by the cell count (Berens et al.'s GeneticOpt ``metrics.py``: ``(lob * weight).sum() /
+(n_azimuth * n_z)``, which exceeds 1 when weights exceed 1). Without sector weights both are the mean."""
+
+
 def occupancy(
     counts: np.ndarray,
     k: int,
     weighting: str = "base2",
     threshold: int = 1,
     column_weights: np.ndarray | None = None,
+    normalisation: str = "weights",
 ) -> float:
-    """%LO_k: the (optionally column-weighted) mean of :func:`cell_scores` over the (N_a, N_h) grid."""
+    """%LO_k: the (optionally column-weighted) mean of :func:`cell_scores` over the (N_a, N_h) grid,
+    the weighted sum divided by the weights' sum (``normalisation="weights"``) or by the cell count
+    (``"cells"``, Berens et al.'s)."""
+    if normalisation not in NORMALISATIONS:
+        raise InputError(f"unknown normalisation {normalisation!r}; known: {', '.join(NORMALISATIONS)}")
     s = cell_scores(counts, k, weighting, threshold)
     if column_weights is None:
         return float(s.mean())
     w = np.broadcast_to(np.asarray(column_weights, dtype=np.float64)[:, None], s.shape)
-    return float((s * w).sum() / w.sum())
+    return float((s * w).sum() / (w.sum() if normalisation == "weights" else s.size))
 
 
 def counts_from_visibility(visibility: np.ndarray) -> np.ndarray:
@@ -213,10 +224,13 @@ MULTIRES_GRIDS = tuple(range(120, 1201, 60))
 """Azimuth grid sizes of Berens et al.'s multi-resolution score; each with N_h = grid / 15."""
 
 
-def multires_area(grid_sizes: np.ndarray, scores: np.ndarray) -> float:
-    """Area under %LO over azimuth grid size, by the trapezoid rule, normalised to [0, 1]."""
+def multires_area(grid_sizes: np.ndarray, scores: np.ndarray, normalised: bool = True) -> float:
+    """Area under %LO over azimuth grid size, by the trapezoid rule: divided by the grid range
+    (1,080 for 120..1200) so it lies in [0, 1] (ours), or the raw area (``normalised=False``: Berens et
+    al.'s ``sklearn.metrics.auc(grid_sizes, scores)``, up to 1,080)."""
     g = np.asarray(grid_sizes, dtype=np.float64)
     s = np.asarray(scores, dtype=np.float64)
     if g.size == 1:
         return float(s[0])
-    return float(np.trapezoid(s, g) / (g[-1] - g[0]))
+    area = float(np.trapezoid(s, g))
+    return area / float(g[-1] - g[0]) if normalised else area

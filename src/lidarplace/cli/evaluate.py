@@ -16,13 +16,14 @@ from .common import (
 
 @app.command()
 def evaluate(
-    at: Annotated[list[str], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor.")],
+    at: Annotated[Optional[list[str]], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor. None with --plot: the %LO_1 map of one sensor anywhere, nothing placed yet.")] = None,
     vehicle: VehicleOpt = "box",
     lidar: LidarOpt = "thesis",
     weighting: WeightingOpt = "base2",
     threshold: ThresholdOpt = 1,
     sector: Annotated[Optional[list[str]], typer.Option("--sector", help="Sector weight NAME=W (front, left, back, right); repeatable.")] = None,
     multires: Annotated[bool, typer.Option("--multires", help="Also the multi-resolution score (grids 120..1200).")] = False,
+    normalisation: Annotated[str, typer.Option(help="weights (ours: a sector-weighted score over the weights' sum, the multi-resolution area over 1,080) or cells (Berens et al.'s: over the cell count, the raw area).")] = "weights",
     no_bodies: Annotated[bool, typer.Option("--no-bodies", help="Ignore occlusion by the other sensors' bodies.")] = False,
     radius: RadiusOpt = 10.0,
     height: HeightOpt = 4.0,
@@ -44,7 +45,9 @@ def evaluate(
     from ..lidar import Mount, get_lidar
     from ..runio import to_json, vehicle_record, write_run
 
-    mounts = [Mount.parse(a) for a in at]
+    mounts = [Mount.parse(a) for a in at or []]
+    if normalisation not in ("weights", "cells"):
+        raise InputError(f"--normalisation {normalisation!r}: expected weights or cells")
     sectors = {}
     for item in sector or []:
         name, _, w = item.partition("=")
@@ -55,7 +58,10 @@ def evaluate(
     model = get_lidar(lidar)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
-                   MetricSpec(weighting, threshold, tuple(sorted(sectors.items()))), backend)
+                   MetricSpec(weighting, threshold, tuple(sorted(sectors.items())), normalisation), backend)
+    if not mounts:
+        _empty_map(veh, ev, out, plot, seed, no_progress, json_out, import_options(scale, units, up, forward))
+        return
     result = ev.evaluate(mounts, occlude_bodies=not no_bodies)
     data = result.to_dict()
     data["vehicle"] = {"name": veh.name, "source": veh.source, "size": [float(x) for x in veh.size]}
@@ -81,6 +87,29 @@ def evaluate(
         typer.echo(to_json(data))
         return
     _print_table(data)
+
+
+def _empty_map(veh, ev, out, plot: bool, seed: int, no_progress: bool, json_out: bool, import_opts: dict) -> None:
+    """``evaluate --plot`` with no ``--at``: the %LO_1 of one sensor at each surface candidate, no sensor
+    placed yet (the original's Fig. 4.5), into OUT/figures/next_sensor.{png,json}."""
+    from ..errors import InputError
+    from ..report.heatmap import empty_heatmap
+    from ..runio import to_json, vehicle_record, write_run
+
+    if not plot or out is None:
+        raise InputError("no --at given: give sensors to score, or --plot --out RUN_DIR for the %LO_1 map with none placed")
+    data = empty_heatmap(veh, ev, out, progress=not no_progress)
+    config = {"command": "evaluate", "vehicle": veh.name, "lidar": ev.lidar.to_dict() if hasattr(ev.lidar, "to_dict") else str(ev.lidar),
+              "at": [], "metric": ev.metric.to_dict(), "cylinder": ev.cylinder.to_dict(), "import": import_opts, "seed": seed}
+    write_run(out, config, {"kind": "evaluate", **data, "vehicle": vehicle_record(veh, import_opts),
+                            "cylinder": ev.cylinder.to_dict()})
+    if json_out:
+        typer.echo(to_json(data))
+        return
+    best = data["best"]
+    console().print(f"%LO_1 of one sensor anywhere on {veh.name}: best {best['score']:.5f} at "
+                    f"({best['x']:.3f}, {best['y']:.3f}, {best['z']:.3f}) m of {data['candidates']} candidates; "
+                    f"map in {out}/figures/next_sensor.png")
 
 
 def _print_table(data: dict) -> None:

@@ -60,6 +60,9 @@ def train(
                         agent=changes)
     agent = cfg.agent
     result = run_train(out, cfg, progress=not no_progress)
+    from ..report.training import write_train_figures
+
+    write_train_figures(out, result)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
         return
@@ -117,7 +120,6 @@ def place(
     k: KOpt = 4,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points to observe (must be the policy's; default: the policy's).")] = None,
     refine: Annotated[bool, typer.Option("--refine", help="Polish the policy's answer: the optimizers' 1-swap local search on 5 cm mount candidates, then their full-score (occlusion-aware) refinement.")] = False,
-    refine_method: Annotated[str, typer.Option(help="Optimizer for --refine.")] = "local",
     refine_budget: Annotated[str, typer.Option(help="Budget of --refine: evaluations, Ns seconds, or both.")] = "300000,60s",
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the one the policy was trained with).")] = None,
     climb: Annotated[Optional[float], typer.Option(help="Metres: climb radius of the snap (default: the policy's own; 0: plain snapping).")] = None,
@@ -130,7 +132,8 @@ def place(
     out: OutOpt = None,
 ) -> None:
     """Place k sensors on a vehicle with a trained policy: one forward pass, then a full evaluation."""
-    from ..rl.train import load_policy, place as run_place, policy_path
+    from ..lidar import Mount
+    from ..rl.policy import load_policy, place as run_place, policy_path
     from ..runio import to_json, vehicle_record, write_run
     from .common import load_vehicle_cli
 
@@ -144,18 +147,23 @@ def place(
         "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
         "climb": placed["env"].climb,
     }
+    evaluation = placed["evaluation"]
     if refine:
         from ..rl.refine import refine_placement
 
-        refined = refine_placement(placed["env"], placed["mounts"], method=refine_method, budget=refine_budget, seed=seed)
+        refined = refine_placement(placed["env"], placed["mounts"], budget=refine_budget, seed=seed)
         data["refined"] = refined
+        # The refined placement is the answer; the policy's one pass stays beside it.
+        data["one_pass"] = {"score": data["score"], "mounts": data["mounts"]}
+        data["score"], data["mounts"] = refined["score"], refined["mounts"]
+        evaluation = placed["env"].evaluator(0).evaluate([Mount(**m) for m in refined["mounts"]], check=False)
     if out is not None:
         config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
-                  "points": points, "refine": refine, "refine_method": refine_method, "refine_budget": refine_budget,
+                  "points": points, "refine": refine, "refine_budget": refine_budget,
                   "lidar": lidar, "climb": climb, "import": import_options(scale, units, up, forward), "seed": seed}
         record = vehicle_record(veh, import_options(scale, units, up, forward))
-        write_run(out, config, {"kind": "place", **data, "vehicle": record,
-                                "evaluation": placed["evaluation"].to_dict()})
+        write_run(out, config, {"kind": "place", **data, "vehicle": record, "evaluation": evaluation.to_dict(),
+                                "counts": evaluation.counts.tolist()})
     if json_out:
         typer.echo(to_json(data))
         return
@@ -164,13 +172,16 @@ def place(
 
 def _print_place(data: dict) -> None:
     con = console()
+    if "refined" in data:
+        r, one = data["refined"], data["one_pass"]
+        con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']}: policy {data['policy']}, refined "
+                                               f"({r['evaluations']} cached and {r['full_evaluations']} full evaluations)"))
+        con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold] refined   "
+                  f"(one pass of the policy: {one['score']:.5f}, forward pass {data['inference_ms']:.1f} ms)")
+        con.print(mounts_table(one["mounts"], "the policy's one-pass placement"))
+        return
     con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']} by policy {data['policy']}"))
     con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   forward pass {data['inference_ms']:.1f} ms")
-    if "refined" in data:
-        r = data["refined"]
-        con.print(mounts_table(r["mounts"], f"refined ({r['method']}, {r['evaluations']} cached and "
-                                            f"{r['full_evaluations']} full evaluations)"))
-        con.print(f"refined %LO_{data['k']} = [bold]{r['score']:.5f}[/bold]")
 
 
 @app.command()

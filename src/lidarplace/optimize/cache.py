@@ -179,7 +179,7 @@ class CoverageCache:
         """(C,) bool: cells no element sees."""
         col_w = sector_weights(self.cylinder, dict(self.metric.sectors))
         cell_w = np.ones(n_cells) if col_w is None else np.repeat(col_w, self.cylinder.n_height)
-        cell_w = cell_w / cell_w.sum()
+        cell_w = cell_w / (cell_w.sum() if getattr(self.metric, "normalisation", "weights") == "weights" else n_cells)
         kept = np.flatnonzero(~self.always & ~self.never)
         classes = np.unique(cell_w[kept]) if len(kept) else np.zeros(0)
         order, word_weight = [], []

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from . import figures as F
+from . import runs
 
 log = logging.getLogger(__name__)
 
@@ -325,6 +326,9 @@ _CAPTIONS = {
     "training": "Training curves.",
     "path": "Positions chosen during training.",
     "critic": "The critic's Q over the surface beside the true %LO.",
+    "q_grid": "Critic Q against the true %LO over a grid of positions (Pearson and Spearman in its title).",
+    "action_path": "Placements chosen during training, top and side views (one point per step).",
+    "experiment": "The experiment's figure.",
 }
 
 
@@ -418,9 +422,10 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
         raise InputError("result.json must hold a JSON object")
     run_dir = Path(run_dir) if run_dir is not None else None
     kind = str(result.get("kind", "run"))
+    raw, result = result, runs.view(result)
     veh = result.get("vehicle") if isinstance(result.get("vehicle"), Mapping) else {}
     score, k = _score_and_k(result)
-    title = f"lidarplace {kind}: {veh.get('name', 'vehicle')}"
+    title = runs.title(raw, kind, veh, run_dir)
     subtitle = []
     if score is not None:
         subtitle.append(f"%LO_{k if k else ''} = {score:.5f}")
@@ -447,7 +452,11 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
         if table:
             parts.append(_section(title_, table, sid))
 
+    parts += _run_sections(raw)
     made, notes = result_figures(result, run_dir)
+    more, more_notes = runs.run_figures(raw, run_dir)
+    made += more
+    notes += more_notes
     figs = [_img(data, "image/png", caption, name) for name, caption, data in made]
     extra, extra_notes = file_figures(run_dir, {name for name, _, _ in made})
     figs += [_img(data, mime, caption, name) for name, caption, data, mime in extra]
@@ -455,7 +464,12 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
     body = "".join(figs) + "".join(f'<p class="note">{_esc(n)}</p>' for n in notes)
     if body:
         parts.append(_section("Figures", body, "figures"))
-    parts.append(_section("Summary of result.json", _kv_table(_summary_rows(result)), "summary"))
+    if kind in ("train", "experiment"):
+        # the raw key/value dump last, folded: the sections above say what matters
+        parts.append(_section("Summary of result.json", "<details><summary>all entries of result.json</summary>"
+                              f"{_kv_table(_summary_rows(raw))}</details>", "summary"))
+    else:
+        parts.append(_section("Summary of result.json", _kv_table(_summary_rows(result)), "summary"))
 
     if config:
         parts.append(_section("Configuration (config.json)", _kv_table(flatten(config, depth=4)), "config"))
@@ -468,6 +482,15 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{_esc(title)}</title>"
             f"<style>{_CSS}</style>{script}</head><body>{''.join(parts)}</body></html>\n")
+
+
+def _run_sections(result: Mapping) -> list[str]:
+    """The sections of train and experiment runs (:mod:`lidarplace.report.runs`) as HTML."""
+    out = []
+    for n, (title, header, rows, notes) in enumerate(runs.run_tables(result)):
+        note = "".join(f'<p class="note" style="color:#555">{_esc(line)}</p>' for line in notes)
+        out.append(_section(title, _table(header, rows) + note, f"table{n + 1}"))
+    return out
 
 
 def write_report(run_dir: str | Path, out: str | Path | None = None) -> Path:

@@ -27,11 +27,7 @@ from ..lidar import Mount
 
 log = logging.getLogger(__name__)
 
-REFINE_METHODS = ("local",)
-"""Refinement methods: ``local`` (1-swap local search from the policy's answer)."""
-
-
-def refine_placement(env, mounts: Sequence[Mount], method: str = "local", budget="300000,60s", seed: int = 0,
+def refine_placement(env, mounts: Sequence[Mount], budget="300000,60s", seed: int = 0,
                      radius: float | None = None, spacing: float = 0.05, occlusion_evaluations: int = 200) -> dict:
     """Refine ``mounts`` on ``env``'s vehicle 0; returns a dict for result.json (mounts, score, ...).
 
@@ -42,8 +38,6 @@ def refine_placement(env, mounts: Sequence[Mount], method: str = "local", budget
     from ..optimize import CoverageCache, SearchSpace, SpaceConfig, as_budget, drive, finish, full_evaluator
     from ..surface import mount_candidates
 
-    if method not in REFINE_METHODS:
-        raise InputError(f"unknown refine method {method!r}; known: {', '.join(REFINE_METHODS)}")
     if radius is not None and not radius > 0:
         raise InputError(f"refine radius must be positive, got {radius}")
     t0 = time.perf_counter()
@@ -79,7 +73,7 @@ def refine_placement(env, mounts: Sequence[Mount], method: str = "local", budget
         stages.append((occlusion.score_full, list(occlusion.evaluation.mounts)))
     best_score, chosen = max(stages, key=lambda stage: stage[0])
     return {
-        "method": method,
+        "method": "local",
         "score": float(best_score),
         "policy_score": float(start_score),
         "improved": bool(best_score > start_score),

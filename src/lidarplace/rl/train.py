@@ -306,6 +306,7 @@ def _result(out: Path, cfg: TrainConfig, agent, kept, kept_step: int, env, eval_
     curve = _curve(agent)
     plot_curve(curve, out / "curve.png", f"{out.name}: DDPG on {len(env.vehicles)} vehicle(s), k = {cfg.agent.k}")
     final_train = greedy_scores(kept, env, eval_indices, seed=cfg.agent.seed + 2)
+    placement = _placement(kept, env, seed=cfg.agent.seed + 2)
     grid = q_grid(kept, env, 0, seed=cfg.agent.seed + 3)
     save_npz(out / "q_grid.npz", grid)
     path = path_arrays(agent.log.get("path", []))
@@ -321,6 +322,7 @@ def _result(out: Path, cfg: TrainConfig, agent, kept, kept_step: int, env, eval_
         "holdout_vehicles": [s.spec for s in held_specs],
         "final_greedy": {"train_mean": float(np.mean(final_train)),
                          "per_vehicle": {env.vehicles[i].name: float(s) for i, s in zip(eval_indices, final_train)}},
+        "placement": placement,
         "curve": curve,
         "q_grid": {"file": "q_grid.npz", "vehicle": grid["vehicle"], "size": int(len(grid["ax"])),
                    **correlations(grid["q"], grid["true"])},
@@ -332,6 +334,19 @@ def _result(out: Path, cfg: TrainConfig, agent, kept, kept_step: int, env, eval_
         "agent": agent.config.to_dict(),
         "env": env.describe(),
     }
+
+
+def _placement(agent, env, seed: int) -> dict:
+    """The kept policy's one-pass placement on the first training vehicle (the report's 3D view):
+    its vehicle record, mounts, score and cell counts."""
+    from ..runio import vehicle_record
+    from .env import observe
+
+    vehicle = env.vehicles[0]
+    mounts = env.mounts(0, agent.predict(observe(vehicle, env.n_points, np.random.default_rng(seed))))
+    ev = env.evaluator(0).evaluate(mounts, check=False, occlude_bodies=env.occlude_bodies)
+    return {"vehicle": vehicle_record(vehicle), "mounts": [m.to_dict() for m in mounts], "score": float(ev.score),
+            "k": ev.k, "counts": ev.counts.tolist(), "cylinder": ev.cylinder.to_dict()}
 
 
 __all__ = ["DEFAULT_POLICY", "MESH_SUFFIXES", "TrainConfig", "VehicleSpec", "augment_specs", "default_policy_path",
