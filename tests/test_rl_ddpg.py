@@ -254,3 +254,71 @@ def test_tanh_bound_and_actor_delay():
     assert all(torch.equal(b, p) for b, p in zip(before, agent.nets.actor_head.parameters()))  # critic only
     agent.update()
     assert not all(torch.equal(b, p) for b, p in zip(before, agent.nets.actor_head.parameters()))
+
+
+class TwoStepChain(gymnasium.Env):
+    """Episodes of two steps: reward 0 on the first, 1 - |a| on the second (so gamma > 0 matters)."""
+
+    def __init__(self, n=8, k=1):
+        self.n, self.k = n, k
+        self.observation_space = spaces.Box(-50, 50, (n, 3), np.float32)
+        self.action_space = spaces.Box(-1, 1, (k, 3), np.float32)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros((self.n, 3), np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        done = self.t == 2
+        r = float(1 - np.abs(action).mean()) if done else 0.0
+        return np.full((self.n, 3), self.t, np.float32), r, done, False, {}
+
+
+def test_targets_only_with_a_discount_and_polyak_by_hand():
+    assert DDPG(small()).target is None  # gamma = 0: the targets would never be read
+    agent = DDPG(small(gamma=0.9, rho=0.1, actor_delay=1, n_points=8, k=1, learning_starts=4, batch_size=4))
+    before = [p.detach().clone() for p in agent.target.parameters()]
+    agent.learn(TwoStepChain(), 5)  # one update at step 4, one at step 5
+    assert agent.updates == 2 and agent.buffer.next_obs is not None
+    online = [p.detach() for p in agent.nets.parameters()]
+    # after two Polyak steps the targets lie between their start and the online weights; recompute step 2 by hand
+    agent2 = DDPG(small(gamma=0.9, rho=0.1, actor_delay=1, n_points=8, k=1, learning_starts=4, batch_size=4))
+    agent2.learn(TwoStepChain(), 4)
+    mid_target = [p.detach().clone() for p in agent2.target.parameters()]
+    agent2.learn(TwoStepChain(), 5)
+    for t_mid, t_end, w in zip(mid_target, agent2.target.parameters(), agent2.nets.parameters()):
+        assert torch.allclose(t_end, 0.9 * t_mid + 0.1 * w.detach(), atol=1e-6)
+    assert any(not torch.equal(b, p) for b, p in zip(before, agent.target.parameters()))
+    assert len(online) == len(before)
+
+
+def test_bootstrapped_target_reads_the_target_networks():
+    agent = DDPG(small(gamma=0.5, n_points=8, k=1, learning_starts=4, batch_size=8))
+    agent.learn(TwoStepChain(), 6)
+    # the target networks' critic forced to a constant 2: the update's target is r + 0.5 * 2 (1 - done)
+    with torch.no_grad():
+        for p in agent.target.critic_head.parameters():
+            p.zero_()
+        agent.target.critic_head.out.bias.fill_(2.0)
+    rng = np.random.default_rng()
+    rng.bit_generator.state = agent.rng.bit_generator.state  # the minibatch the update will draw
+    batch = agent.buffer.sample(8, rng)
+    assert 0 < batch.done.sum() < 8  # both kinds of step in the batch
+    with torch.no_grad():
+        q = agent.nets.q(torch.from_numpy(batch.obs), torch.from_numpy(batch.action)).numpy()
+    expected = np.mean((q - (batch.reward + 0.5 * (1 - batch.done) * 2.0)) ** 2)
+    critic_loss, _ = agent.update()
+    assert critic_loss == pytest.approx(float(expected), rel=1e-5)
+
+
+def test_loading_a_policy_builds_no_optimizer(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import sys; from lidarplace.rl.train import load_policy; a = load_policy('default'); "
+            "import numpy as np; a.predict(np.zeros((a.config.n_points, 3), np.float32)); "
+            "print(a._opts is None, 'torch._dynamo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["True", "False"]

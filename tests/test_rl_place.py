@@ -97,7 +97,7 @@ def test_experiments_write_tables(run_dir, tmp_path, capsys):
     common = ["--evaluations", "2", "--methods", "greedy", "--optimizer-budget", "30000", "--no-progress"]
     capsys.readouterr()
     assert main(["experiment", "table-4-1", "--out", str(out), "--box-run", str(run_dir), "--library-run", str(run_dir),
-                 "--two-thirds-run", str(run_dir), *common]) == 0
+                 "--two-thirds-run", str(run_dir), "--rows", "box,library,two-thirds,untrained", *common]) == 0
     md = (out / "table-4-1.md").read_text()
     assert "0.94 ± 0.03" in md and "0.47" in md and "untrained" in md
     table = json.loads((out / "table-4-1.json").read_text())

@@ -12,7 +12,7 @@ ScaleOpt = Annotated[Optional[float], typer.Option("--scale", help="Multiply mes
 UnitsOpt = Annotated[Optional[str], typer.Option("--units", help="Mesh units: mm, cm, m or in (instead of --scale).")]
 UpOpt = Annotated[Optional[str], typer.Option("--up", help="Mesh axis that points up, e.g. +z, +y.")]
 ForwardOpt = Annotated[Optional[str], typer.Option("--forward", help="Mesh axis that points forward, e.g. +x, -y.")]
-LidarOpt = Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset: thesis, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128.")]
+LidarOpt = Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset: thesis, geneticopt, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128.")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of every random choice (numpy Generator).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bars.")]

@@ -186,40 +186,74 @@ def _print_place(data: dict) -> None:
 
 @app.command()
 def experiment(
-    name: Annotated[str, typer.Argument(help="table-4-1 (the test box, k = 4) or holdout (the held-out third of the library).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the tables (Markdown, JSON) and the training runs.")],
+    name: Annotated[str, typer.Argument(help="table-4-1 (the test box, k = 4), holdout (held-out vehicles, Fig. 4.6), sensitivity (configurations x k, Fig. 4.1) or berens (Berens et al. on vehicle.audi.etron, 4.3).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the tables (Markdown, JSON), the figure and the training runs.")],
     steps: Annotated[int, typer.Option(help="Training steps of each policy the experiment trains itself.")] = 10_000,
     box_run: Annotated[Optional[Path], typer.Option(help="Policy trained on the box (else trained into OUT/train-box).")] = None,
     library_run: Annotated[Optional[Path], typer.Option(help="Policy trained on all library vehicles (else OUT/train-library).")] = None,
     two_thirds_run: Annotated[Optional[Path], typer.Option(help="Policy trained on 2/3 of the library (else OUT/train-two-thirds).")] = None,
+    original_run: Annotated[Optional[Path], typer.Option(help="table-4-1: policy trained with --preset original on the box, its budget (else OUT/train-original).")] = None,
+    original_our_budget_run: Annotated[Optional[Path], typer.Option(help="table-4-1: the same with our budget, --steps (else OUT/train-original-our-budget).")] = None,
+    rows: Annotated[Optional[str], typer.Option(help="table-4-1: rows, comma-separated (box, library, two-thirds, untrained, original, original-our-budget; default all).")] = None,
     evaluations: Annotated[int, typer.Option(help="Evaluations per policy (fresh point samples).")] = 20,
-    vehicles: Annotated[str, typer.Option(help="holdout: the vehicle set split 2/3 : 1/3 (library, DIR or NAME,...).")] = "library",
+    vehicles: Annotated[str, typer.Option(help="holdout: the vehicle set split 2/3 : 1/3; sensitivity: the training vehicles (library, DIR or NAME,...).")] = "library",
+    vehicle: Annotated[Optional[str], typer.Option(help="sensitivity: the vehicle scored (default box); berens: the vehicle (default vehicle.audi.etron).")] = None,
     extra: Annotated[Optional[str], typer.Option(help="holdout: more unseen vehicles (DIR of meshes or NAME,...), e.g. ../shared/vehicles.")] = None,
-    optimizer_budget: Annotated[str, typer.Option(help="Budget of each optimizer run for the 'optimizers' best' column.")] = "30s",
-    methods: Annotated[Optional[str], typer.Option(help="Optimizers for the 'optimizers' best' column, comma-separated "
-                                                         "(default: greedy,ga,cmaes,milp for table-4-1; greedy,milp for holdout).")] = None,
-    refine: Annotated[bool, typer.Option("--refine/--no-refine", help="holdout: also the refined placements.")] = True,
+    config: Annotated[Optional[list[str]], typer.Option("--config", help="sensitivity: a configuration LABEL:NAME=VALUE;NAME=VALUE (DDPGConfig fields); repeatable (default: ours and four of the original's choices).")] = None,
+    ks: Annotated[str, typer.Option(help="sensitivity: the k values, comma-separated.")] = "1,2,3,4",
+    policy: Annotated[str, typer.Option(help="berens: the policy (`default`, a run or a file).")] = "default",
+    lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="berens: the LiDAR of every row (default the policy's; geneticopt: Berens et al.'s).")] = None,
+    normalisation: Annotated[str, typer.Option(help="berens: weights (ours) or cells (Berens et al.'s normalisation).")] = "weights",
+    optimizer_budget: Annotated[Optional[str], typer.Option(help="Budget of each optimizer run (default 30s; berens: Berens et al.'s 12,020 evaluations).")] = None,
+    methods: Annotated[Optional[str], typer.Option(help="Optimizers, comma-separated (default: greedy,ga,cmaes,milp for table-4-1; "
+                                                         "greedy,milp for holdout; ga,greedy,milp for berens).")] = None,
+    refine: Annotated[bool, typer.Option("--refine/--no-refine", help="holdout, berens: also the refined placements.")] = True,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="Agent hyperparameter NAME=VALUE of the policies the experiment trains; repeatable.")] = None,
     seed: SeedOpt = 0,
     json_out: JsonOpt = False,
     no_progress: NoProgressOpt = False,
 ) -> None:
-    """Reproduce the original's experiments; tables beside the original's numbers and the optimizers' best."""
+    """Reproduce the original's experiments: a table (Markdown, JSON) and a figure each, beside the original's numbers."""
     from ..errors import InputError
+    from ..report.experiments import write_experiment_figure
     from ..rl import experiments
+    from ..rl.config import DDPGConfig
     from ..runio import to_json
 
     chosen = {} if methods is None else {"optimizer_methods": tuple(m.strip() for m in methods.split(",") if m.strip())}
+    budget = {} if optimizer_budget is None else {"optimizer_budget": optimizer_budget}
+    agent_changes = DDPGConfig.parse_changes(set_ or [])
+    progress = not no_progress
     if name == "table-4-1":
-        result = experiments.table_4_1(out, steps=steps, runs={"box": box_run, "library": library_run, "two-thirds": two_thirds_run},
-                                       evaluations=evaluations, optimizer_budget=optimizer_budget, seed=seed,
-                                       progress=not no_progress, **chosen)
+        runs = {"box": box_run, "library": library_run, "two-thirds": two_thirds_run, "original": original_run,
+                "original-our-budget": original_our_budget_run}
+        which = {} if rows is None else {"rows": tuple(r.strip() for r in rows.split(",") if r.strip())}
+        result = experiments.table_4_1(out, steps=steps, runs=runs, evaluations=evaluations, seed=seed, progress=progress,
+                                       agent_changes=agent_changes, **which, **budget, **chosen)
     elif name == "holdout":
         result = experiments.holdout(out, steps=steps, run=two_thirds_run, vehicles=vehicles, extra=extra,
-                                     evaluations=evaluations, optimizer_budget=optimizer_budget, refine=refine,
-                                     seed=seed, progress=not no_progress, **chosen)
+                                     evaluations=evaluations, refine=refine, seed=seed, progress=progress, **budget, **chosen)
+    elif name == "sensitivity":
+        from ..rl.sensitivity import parse_configs, sensitivity
+
+        try:
+            k_values = tuple(int(k) for k in ks.split(",") if k.strip())
+        except ValueError:
+            raise InputError(f"--ks {ks!r}: expected whole numbers such as 1,2,3,4") from None
+        result = sensitivity(out, parse_configs(config) if config else None, k_values, vehicles=vehicles,
+                             vehicle=vehicle or "box", steps=steps, evaluations=evaluations, seed=seed,
+                             agent_changes=agent_changes, progress=progress)
+    elif name == "berens":
+        from ..rl.berens import berens
+
+        result = berens(out, vehicle=vehicle or "vehicle.audi.etron", policy=policy, lidar=lidar, normalisation=normalisation,
+                        budget=optimizer_budget, evaluations=evaluations, refine=refine, seed=seed,
+                        **({} if methods is None else {"methods": chosen["optimizer_methods"]}))
     else:
-        raise InputError(f"unknown experiment {name!r}: table-4-1 or holdout")
+        raise InputError(f"unknown experiment {name!r}: table-4-1, holdout, sensitivity or berens")
+    figure = write_experiment_figure(out, result)
     if json_out:
         typer.echo(to_json(result))
         return
     console().print(result["markdown"])
+    console().print(f"figure: {figure}")

@@ -256,6 +256,35 @@ class DDPGConfig:
             d["metres_per_unit"] = tuple(float(v) for v in d["metres_per_unit"])
         return cls(**d)
 
+    @classmethod
+    def parse_changes(cls, items) -> dict:
+        """``NAME=VALUE`` strings -> {name: value}, each typed by the field's default (InputError naming a bad one)."""
+        import json
+
+        defaults = cls()
+        out = {}
+        for item in items:
+            name, sep, text = str(item).partition("=")
+            name = name.strip()
+            if not sep or not hasattr(defaults, name):
+                raise InputError(f"{item!r}: expected NAME=VALUE with NAME a DDPGConfig field")
+            default = getattr(defaults, name)
+            try:
+                if isinstance(default, bool):
+                    if text.strip().lower() not in ("true", "false", "1", "0"):
+                        raise ValueError
+                    value = text.strip().lower() in ("true", "1")
+                elif isinstance(default, (int, float)):
+                    value = type(default)(text)
+                elif isinstance(default, tuple):
+                    value = tuple(json.loads(text if text.strip().startswith("[") else f"[{text}]"))
+                else:
+                    value = text.strip()
+            except (ValueError, TypeError, json.JSONDecodeError):
+                raise InputError(f"{item!r}: {text!r} is not a valid {type(default).__name__}") from None
+            out[name] = value
+        return out
+
     def replace(self, **changes) -> "DDPGConfig":
         return DDPGConfig.from_dict({**self.to_dict(), **changes})
 

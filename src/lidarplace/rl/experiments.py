@@ -9,8 +9,12 @@ beside the original's numbers and the optimizers' best on the box.
 vehicles, e.g. the real meshes of ``../shared/vehicles``): its one-pass score, the refined score,
 and the optimizers' best on the same vehicle, with the ratios the acceptance asks for.
 
-Both write ``<name>.md`` and ``<name>.json`` plus config.json / result.json in the output directory;
-policies they train themselves go to ``OUT/train-<set>`` (resumable like any training run).
+Both write ``<name>.md`` and ``<name>.json`` plus config.json / result.json in the output directory
+(``tables``: title, header, rows and notes, from which the Markdown is made and the report draws);
+policies they train themselves go to ``OUT/train-<set>`` (resumable like any training run). The
+figures (``lidarplace.report.experiments``) are drawn by the ``experiment`` command. The
+sensitivity study (Fig. 4.1) is in :mod:`lidarplace.rl.sensitivity`, the comparison with Berens et
+al. (section 4.3) in :mod:`lidarplace.rl.berens`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ ORIGINAL_TABLE_4_1 = {
     "library": {"mean": 0.90, "std": 0.11},
     "two-thirds": {"mean": 0.85, "std": None},
     "untrained": {"mean": 0.47, "std": None},
+    "original": {"mean": 0.94, "std": 0.03},
+    "original-our-budget": {"mean": 0.94, "std": 0.03},
 }
 """The original's Table 4.1 (test box, k = 4): mean and standard deviation of %LO_4 (None: not given)."""
 
@@ -42,8 +48,14 @@ TRAINING_SETS = {
     "box": ("box", 0.0, "the test box alone"),
     "library": ("library", 0.0, "all library vehicles"),
     "two-thirds": ("library", 1 / 3, "2/3 of the library vehicles"),
+    "original": ("box", 0.0, "the box, the original's settings and budget (train --preset original)"),
+    "original-our-budget": ("box", 0.0, "the box, the original's settings with our budget (--steps of the box row)"),
 }
 """Row -> (--vehicles, --holdout, description) of the policies Table 4.1 compares."""
+ROWS = ("box", "library", "two-thirds", "untrained", "original", "original-our-budget")
+"""Table 4.1's rows in order."""
+ORIGINAL_ROWS = {"original": "the original's settings, its budget", "original-our-budget": "the original's settings, our budget"}
+"""Rows trained with ``--preset original`` (its 1,000 steps, or the box row's steps)."""
 
 BOX_CORNERS = np.array([[1.5, 1.0], [1.5, -1.0], [-1.5, 1.0], [-1.5, -1.0]])
 """The test box's roof corners (x, y), metres."""
@@ -62,10 +74,12 @@ def on_corners(mounts, roof_z: float = 1.8, tolerance: float = CORNER_TOLERANCE)
     return bool(np.all(d.min(axis=1) <= tolerance) and len(set(nearest.tolist())) == 4 and np.all(z >= roof_z - 1e-6))
 
 
-def _policy_for(name: str, out: Path, run: Path | None, steps: int, seed: int, progress: bool):
-    """The agent of a Table 4.1 row: loaded from ``run``, or trained (resumably) into OUT/train-<name>."""
+def _policy_for(name: str, out: Path, run: Path | None, steps: int, seed: int, progress: bool,
+                agent_changes: dict | None = None):
+    """The agent of a Table 4.1 row: loaded from ``run``, or trained (resumably) into OUT/train-<name>
+    (the original's rows with ``--preset original``: its 1,000 steps, or ``steps``)."""
     from .ddpg import DDPG
-    from .train import TrainConfig, load_policy, train
+    from .train import load_policy, preset_config, train
 
     if name == "untrained":
         return DDPG(DDPGConfig(seed=seed)), None
@@ -73,20 +87,28 @@ def _policy_for(name: str, out: Path, run: Path | None, steps: int, seed: int, p
         return load_policy(run, k=4), Path(run)
     vehicles, holdout, _ = TRAINING_SETS[name]
     run_dir = out / f"train-{name}"
-    cfg = TrainConfig(vehicles=vehicles, holdout=holdout, steps=steps, agent=DDPGConfig(k=4, seed=seed))
+    agent = {"k": 4, "seed": seed, **(agent_changes or {})}
+    if name in ORIGINAL_ROWS:
+        cfg = preset_config("original", vehicles=vehicles, holdout=holdout, agent=agent,
+                            **({} if name == "original" else {"steps": steps}))
+    else:
+        cfg = preset_config("default", vehicles=vehicles, holdout=holdout, steps=steps, agent=agent)
     train(run_dir, cfg, progress=progress)
     return load_policy(run_dir, k=4), run_dir
 
 
 def _optimizers_best(vehicle: Vehicle, k: int, methods: Sequence[str], budget, seed: int, regions, spacing: float,
-                     lidar="thesis") -> dict:
+                     lidar="thesis", metric=None, options: dict | None = None) -> dict:
     """What ``lidarplace optimize`` finds on ``vehicle``: each method's full score, then the
     occlusion-aware refinement of the best answers, and the best of them all."""
     from ..optimize import SpaceConfig, as_budget
     from ..optimize.run import RunConfig, run_optimize
 
+    from ..evaluate import MetricSpec
+
     config = RunConfig(vehicle=vehicle.name, space=SpaceConfig(k=k, lidar=lidar, regions=regions, spacing=spacing),
-                       methods=tuple(methods), budget=as_budget(budget), seed=seed, layouts=())
+                       methods=tuple(methods), budget=as_budget(budget), seed=seed, layouts=(),
+                       metric=metric or MetricSpec(), options=dict(options or {}))
     run = run_optimize(config, vehicle=vehicle)
     per = {m: {"score": float(e["score_full"]), "cached_score": float(e["score"]), "mounts": e["mounts"],
                "evaluations": int(e["evaluations"]), "seconds": float(e["seconds"]),
@@ -100,10 +122,12 @@ def _optimizers_best(vehicle: Vehicle, k: int, methods: Sequence[str], budget, s
             "regions": None if regions is None else list(regions), "spacing": spacing}
 
 
-def _evaluate_policy(agent, vehicle: Vehicle, evaluations: int, seed: int) -> dict:
+def _evaluate_policy(agent, vehicle: Vehicle, evaluations: int, seed: int, lidar=None, metric=None) -> dict:
     from .train import place, policy_env
 
-    env = policy_env(agent, vehicle)
+    env = policy_env(agent, vehicle, lidar)
+    if metric is not None:
+        env.metric = metric
     scores, corners, times, mounts = [], 0, [], []
     for i in range(evaluations):
         placed = place(agent, vehicle, seed=seed + i, env=env)
@@ -128,45 +152,82 @@ def _fmt_original(o: dict) -> str:
     return f"{o['mean']:.2f}" + ("" if o["std"] is None else f" ± {o['std']:.2f}")
 
 
+def corner_score(vehicle: Vehicle, lidar="thesis") -> float:
+    """%LO_4 of four sensors on the test box's roof corners, bodies resting on the roof: computed,
+    so that no claim about it is written as fixed text."""
+    from ..evaluate import Evaluator
+    from ..lidar import Mount, get_lidar
+
+    model = get_lidar(lidar)
+    z = float(vehicle.bounds[1][2]) + model.body_height / 2
+    return float(Evaluator(vehicle, model).evaluate([Mount(float(x), float(y), z) for x, y in BOX_CORNERS]).score)
+
+
 def table_4_1(out: str | Path, steps: int = 10_000, runs: dict | None = None, evaluations: int = 20,
               optimizer_budget="30s", optimizer_methods: Sequence[str] = ("greedy", "ga", "cmaes", "milp"),
-              seed: int = 0, progress: bool = True) -> dict:
-    """Reproduce Table 4.1 into ``out``; returns the result (with ``markdown``)."""
+              seed: int = 0, progress: bool = True, rows: Sequence[str] = ROWS, agent_changes: dict | None = None) -> dict:
+    """Reproduce Table 4.1 into ``out``; returns the result (with ``tables`` and ``markdown``).
+
+    runs : row -> a training run to use instead of training one; rows : which rows (see :data:`ROWS`);
+    agent_changes : DDPGConfig changes of the policies trained here (tests make them tiny).
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = dict(runs or {})
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        raise InputError(f"--rows: unknown row(s) {', '.join(unknown)}; known: {', '.join(ROWS)}")
     box = Vehicle.box()
-    rows = {}
-    for name in ("box", "library", "two-thirds", "untrained"):
-        agent, run_dir = _policy_for(name, out, runs.get(name), steps, seed, progress)
+    table_rows = {}
+    for name in rows:
+        agent, run_dir = _policy_for(name, out, runs.get(name), steps, seed, progress, agent_changes)
         ev = _evaluate_policy(agent, box, evaluations, seed=seed + 1000)
-        rows[name] = {**ev, "run": None if run_dir is None else str(run_dir), "trained_steps": agent.steps,
-                      "original": ORIGINAL_TABLE_4_1[name]}
+        table_rows[name] = {**ev, "run": None if run_dir is None else str(run_dir), "trained_steps": agent.steps,
+                            "original": ORIGINAL_TABLE_4_1[name]}
     best = _optimizers_best(box, 4, optimizer_methods, optimizer_budget, seed, regions=("roof",), spacing=0.05)
-    result = {"kind": "experiment", "experiment": "table-4-1", "vehicle": "box", "k": 4, "rows": rows, "optimizers": best}
-    lines = [
-        "# Table 4.1: the test box, k = 4",
-        "",
-        f"%LO_4 of the one-pass placement, {evaluations} evaluations each (fresh surface points), beside the original.",
-        "",
-        "| trained on | ours | on the corners | original | steps |",
-        "|---|---|---|---|---|",
-    ]
-    labels = {"box": "the box alone", "library": "all library vehicles", "two-thirds": "2/3 of the library", "untrained": "untrained"}
-    for name, row in rows.items():
-        o = row["original"]
-        lines.append(f"| {labels[name]} | {_fmt(row['mean'], row['std'])} | {row['on_corners']}/{row['evaluations']} | "
-                     f"{_fmt_original(o)} | {row['trained_steps']} |")
+    corners = corner_score(box)
+    result = {"kind": "experiment", "experiment": "table-4-1", "vehicle": "box", "k": 4, "rows": table_rows,
+              "optimizers": best, "corner_score": corners}
+    labels = {"box": "the box alone", "library": "all library vehicles", "two-thirds": "2/3 of the library",
+              "untrained": "untrained", **{k: f"the box, {v}" for k, v in ORIGINAL_ROWS.items()}}
+    body = []
+    for name, row in table_rows.items():
+        body.append([labels[name], _fmt(row["mean"], row["std"]), f"{row['on_corners']}/{row['evaluations']}",
+                     _fmt_original(row["original"]), row["trained_steps"], row["run"] or "—"])
     for method, r in best["methods"].items():
-        lines.append(f"| optimizer {method} (roof candidates, {best['candidates']}) | {r['score']:.3f} | "
-                     f"{'yes' if on_corners(_mounts(r['mounts'])) else 'no'} | — | — |")
-    lines += ["", f"Optimizers' best: {best['best']:.5f} ({best['best_method']}). Four sensors on the roof corners score 0.96450."]
-    result["markdown"] = "\n".join(lines) + "\n"
+        body.append([f"optimizer {method} (roof candidates, {best['candidates']})", f"{r['score']:.3f}",
+                     "yes" if on_corners(_mounts(r["mounts"])) else "no", "—", "—", "—"])
+    table = {"title": "Table 4.1: the test box, k = 4",
+             "header": ["trained on", "ours", "on the corners", "original", "steps", "run"], "rows": body,
+             "notes": [f"%LO_4 of the one-pass placement, {evaluations} evaluations each (fresh surface points), beside the original.",
+                       f"Optimizers' best: {best['best']:.5f} ({best['best_method']}). Four sensors on the roof corners "
+                       f"score {corners:.5f}.",
+                       "The original's rows compare with its box-trained 0.94 ± 0.03; its absolute numbers come from its code's "
+                       "own metric (720 x 20 cells), ours from the thesis text's (see rl/config.py ORIGINAL_UNMAPPED)."]}
+    result["tables"] = [table]
+    result["markdown"] = markdown(result["tables"])
     _write(out, "table-4-1", result, {"command": "experiment", "experiment": "table-4-1", "steps": steps,
-                                      "runs": {k: None if v is None else str(v) for k, v in runs.items()},
+                                      "runs": {k: None if v is None else str(v) for k, v in runs.items()}, "rows": list(rows),
                                       "evaluations": evaluations, "optimizer_budget": str(optimizer_budget),
                                       "optimizer_methods": list(optimizer_methods), "seed": seed})
     return result
+
+
+def markdown(tables: Sequence[dict]) -> str:
+    """The experiment's tables as Markdown: a heading, the table, its notes."""
+    lines = []
+    for t in tables:
+        lines += [f"# {t['title']}", "", "| " + " | ".join(map(str, t["header"])) + " |",
+                  "|" + "---|" * len(t["header"])]
+        lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in t["rows"]]
+        lines += [""] + [f"{n}" for n in t.get("notes", [])] + [""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return "—" if math.isnan(value) else f"{value:.3f}"
+    return str(value)
 
 
 def _mounts(dicts):
@@ -228,26 +289,23 @@ def holdout(out: str | Path, steps: int = 10_000, run: Path | None = None, vehic
     if refine:
         result["mean_refined_ratio"] = float(np.mean([r["refined_ratio"] for r in rows]))
         result["min_refined_ratio"] = float(np.min([r["refined_ratio"] for r in rows]))
-    lines = [
-        "# Held-out vehicles, k = 4",
-        "",
-        f"Policy {run} (trained on 2/3 of `{vehicles}`) on vehicles it never saw: one-pass %LO_4 "
-        f"(mean ± std of {evaluations} point samples), refined, and the optimizers' best "
-        f"({', '.join(optimizer_methods)}, candidates every {optimizer_spacing:g} m).",
-        "",
-        "| vehicle | group | policy | refined | optimizers' best | policy / best | refined / best |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    body = []
     for r in rows:
-        refined = f"{r['refined']['score']:.3f}" if refine else "—"
-        ratio = f"{r['refined_ratio']:.1%}" if refine else "—"
-        lines.append(f"| {r['vehicle']} | {r['group']} | {_fmt(r['policy_mean'], r['policy_std'])} | {refined} | "
-                     f"{r['optimizers']['best']:.3f} ({r['optimizers']['best_method']}) | {r['policy_ratio']:.1%} | {ratio} |")
-    lines += ["", f"Mean policy / best {result['mean_policy_ratio']:.1%} (lowest {result['min_policy_ratio']:.1%}; target 95%)."]
+        body.append([r["vehicle"], r["group"], _fmt(r["policy_mean"], r["policy_std"]),
+                     f"{r['refined']['score']:.3f}" if refine else "—",
+                     f"{r['optimizers']['best']:.3f} ({r['optimizers']['best_method']})", f"{r['policy_ratio']:.1%}",
+                     f"{r['refined_ratio']:.1%}" if refine else "—"])
+    notes = [f"Policy {run} (trained on 2/3 of `{vehicles}`) on vehicles it never saw: one-pass %LO_4 "
+             f"(mean ± std of {evaluations} point samples), refined, and the optimizers' best "
+             f"({', '.join(optimizer_methods)}, candidates every {optimizer_spacing:g} m).",
+             f"Mean policy / best {result['mean_policy_ratio']:.1%} (lowest {result['min_policy_ratio']:.1%}; target 95%)."]
     if refine:
-        lines.append(f"Mean refined / best {result['mean_refined_ratio']:.1%} (lowest {result['min_refined_ratio']:.1%}; target 99%).")
-    lines.append("Original: the held-out third scored 0.85 on the box (Table 4.1); no per-vehicle table to compare.")
-    result["markdown"] = "\n".join(lines) + "\n"
+        notes.append(f"Mean refined / best {result['mean_refined_ratio']:.1%} (lowest {result['min_refined_ratio']:.1%}; target 99%).")
+    notes.append("Original: the held-out third scored 0.85 on the box (Table 4.1); no per-vehicle table to compare.")
+    result["tables"] = [{"title": "Held-out vehicles, k = 4 (Fig. 4.6)", "header": [
+        "vehicle", "group", "policy", "refined", "optimizers' best", "policy / best", "refined / best"],
+        "rows": body, "notes": notes}]
+    result["markdown"] = markdown(result["tables"])
     _write(out, "holdout", result, {"command": "experiment", "experiment": "holdout", "steps": steps, "run": str(run),
                                     "vehicles": vehicles, "extra": extra, "evaluations": evaluations,
                                     "optimizer_budget": str(optimizer_budget), "optimizer_methods": list(optimizer_methods),
