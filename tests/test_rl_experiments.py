@@ -188,7 +188,7 @@ def test_berens_comparison_on_one_metric(ours_run, tmp_path):
                  "--evaluations", "2", "--no-progress"]) == 0
     result = json.loads((out / "berens.json").read_text())
     assert result["lidar"] == "geneticopt" and result["normalisation"] == "cells"
-    assert set(result["rows"]) == {"DDPG one pass", "DDPG refined", "greedy"}
+    assert set(result["rows"]) == {"DDPG one pass", "DDPG refined", "greedy", "refined greedy"}
     assert result["rows"]["DDPG refined"]["score"] >= result["rows"]["DDPG one pass"]["score"] - 0.2
     heights = [p.get_height() for p in experiment_figure(result).axes[0].patches]
     assert np.allclose(heights, [r["score"] for r in result["rows"].values()])

@@ -95,6 +95,18 @@ def turn_points(points: np.ndarray) -> np.ndarray:
     return sort_points(turned)
 
 
+def _check_choices(k, n_points, snap: str, action_frame: str) -> None:
+    """InputError naming the first of the environment's counts and choices that is not allowed."""
+    if int(k) != k or k < 1:
+        raise InputError(f"k must be a whole number of sensors >= 1, got {k}")
+    if int(n_points) != n_points or n_points < 1:
+        raise InputError(f"n_points must be a whole number >= 1, got {n_points}")
+    if snap not in SNAPS:
+        raise InputError(f"unknown snap {snap!r}; expected one of {', '.join(SNAPS)}")
+    if action_frame not in ACTION_FRAMES:
+        raise InputError(f"unknown action frame {action_frame!r}; expected one of {', '.join(ACTION_FRAMES)}")
+
+
 class LidarPlacementEnv(gymnasium.Env):
     """Place k LiDARs on a vehicle drawn from ``vehicles``; reward %LO_k.
 
@@ -142,14 +154,7 @@ class LidarPlacementEnv(gymnasium.Env):
         self.vehicles: list[Vehicle] = [load_vehicle(v) for v in vehicles]
         if not self.vehicles:
             raise InputError("the environment needs at least one vehicle")
-        if int(k) != k or k < 1:
-            raise InputError(f"k must be a whole number of sensors >= 1, got {k}")
-        if int(n_points) != n_points or n_points < 1:
-            raise InputError(f"n_points must be a whole number >= 1, got {n_points}")
-        if snap not in SNAPS:
-            raise InputError(f"unknown snap {snap!r}; expected one of {', '.join(SNAPS)}")
-        if action_frame not in ACTION_FRAMES:
-            raise InputError(f"unknown action frame {action_frame!r}; expected one of {', '.join(ACTION_FRAMES)}")
+        _check_choices(k, n_points, snap, action_frame)
         self.action_frame = action_frame
         if not 0.0 <= float(turn) <= 1.0:
             raise InputError(f"turn is a probability in [0, 1], got {turn}")

@@ -289,6 +289,19 @@ def holdout(out: str | Path, steps: int = 10_000, run: Path | None = None, vehic
     if refine:
         result["mean_refined_ratio"] = float(np.mean([r["refined_ratio"] for r in rows]))
         result["min_refined_ratio"] = float(np.min([r["refined_ratio"] for r in rows]))
+    result["tables"] = [_holdout_table(result, run, vehicles, evaluations, optimizer_methods, optimizer_spacing, refine)]
+    result["markdown"] = markdown(result["tables"])
+    _write(out, "holdout", result, {"command": "experiment", "experiment": "holdout", "steps": steps, "run": str(run),
+                                    "vehicles": vehicles, "extra": extra, "evaluations": evaluations,
+                                    "optimizer_budget": str(optimizer_budget), "optimizer_methods": list(optimizer_methods),
+                                    "optimizer_spacing": optimizer_spacing, "refine": refine, "seed": seed})
+    return result
+
+
+def _holdout_table(result: dict, run, vehicles: str, evaluations: int, optimizer_methods, optimizer_spacing: float,
+                   refine: bool) -> dict:
+    """The held-out experiment's table (title, header, rows, notes) from its result."""
+    rows = result["rows"]
     body = []
     for r in rows:
         body.append([r["vehicle"], r["group"], _fmt(r["policy_mean"], r["policy_std"]),
@@ -302,15 +315,9 @@ def holdout(out: str | Path, steps: int = 10_000, run: Path | None = None, vehic
     if refine:
         notes.append(f"Mean refined / best {result['mean_refined_ratio']:.1%} (lowest {result['min_refined_ratio']:.1%}; target 99%).")
     notes.append("Original: the held-out third scored 0.85 on the box (Table 4.1); no per-vehicle table to compare.")
-    result["tables"] = [{"title": "Held-out vehicles, k = 4 (Fig. 4.6)", "header": [
+    return {"title": "Held-out vehicles, k = 4 (Fig. 4.6)", "header": [
         "vehicle", "group", "policy", "refined", "optimizers' best", "policy / best", "refined / best"],
-        "rows": body, "notes": notes}]
-    result["markdown"] = markdown(result["tables"])
-    _write(out, "holdout", result, {"command": "experiment", "experiment": "holdout", "steps": steps, "run": str(run),
-                                    "vehicles": vehicles, "extra": extra, "evaluations": evaluations,
-                                    "optimizer_budget": str(optimizer_budget), "optimizer_methods": list(optimizer_methods),
-                                    "optimizer_spacing": optimizer_spacing, "refine": refine, "seed": seed})
-    return result
+        "rows": body, "notes": notes}
 
 
 def _write(out: Path, name: str, result: dict, config: dict) -> None:
