@@ -73,6 +73,7 @@ def run(report) -> None:
             t = median_time(variant.update, repeat=15, warmup=3)
         report(f"gradient update, {label}, ms", t * 1e3, "ms")
         report(f"gradient update, {label} / default", t / upd, "x")
+    _original_update(report, rng)
     threads = torch.get_num_threads()
     report("torch threads outside learn()", threads, "")
     # Measured, not projected: the agent's own loop (explore, step, store, update) on three library
@@ -89,3 +90,19 @@ def run(report) -> None:
     report(f"steps/s training on 3 library vehicles (DDPG.learn, {measured} steps)", 1.0 / per_step, "steps/s")
     report(f"projected {DEFAULT_STEPS} steps, minutes (train() adds scorings and checkpoints)",
            DEFAULT_STEPS * per_step / 60, "min", 30.0)
+
+
+def _original_update(report, rng) -> None:
+    """One gradient update of ``--preset original``'s networks (129 M weights, batch 32, 6,000 points):
+    what sets the preset's training time (its 1,000 steps are ~970 updates)."""
+    from lidarplace.rl.config import ORIGINAL, DDPGConfig
+    from lidarplace.rl.ddpg import DDPG, _torch_runtime
+
+    cfg = DDPGConfig(**ORIGINAL)
+    agent = DDPG(cfg)
+    for _ in range(64):
+        agent.buffer.add(rng.normal(size=(cfg.n_points, 3)).astype(np.float32), rng.uniform(-1, 1, (cfg.k, 3)), rng.random())
+    with _torch_runtime(cfg.torch_threads):
+        t = median_time(agent.update, repeat=3, warmup=1)
+    report("gradient update, --preset original (129 M weights, batch 32, 6000 pts), s", t, "s")
+    report("projected --preset original, 1,000 steps, minutes", (1000 - cfg.learning_starts) * t / 60, "min")

@@ -199,7 +199,7 @@ def test_reports_of_train_and_experiment_runs(original_run, table_run):
         assert main(["report", str(run), "--no-progress"]) == 0
     train_html = (original_run / "report.html").read_text(encoding="utf-8")
     assert "<title>lidarplace train t41-original: box</title>" in train_html
-    for needle in ('data-figure="q_grid"', 'data-figure="action_path"', 'data-figure="training"', 'id="run"',
+    for needle in ('data-figure="q_grid"', 'data-figure="action_path"', 'data-figure="training"', '<h2>Run</h2>',
                    "Plotly.newPlot", "<details>"):
         assert needle in train_html, needle
     assert train_html.index('id="summary"') > train_html.index('id="figures"')  # the raw dump comes last

@@ -140,6 +140,10 @@ class DDPG:
             self._buffer = ReplayBuffer(c.buffer_size, (c.n_points, 3), (c.k, 3), store_next=c.gamma > 0)
         return self._buffer
 
+    @buffer.setter
+    def buffer(self, buffer: ReplayBuffer) -> None:
+        self._buffer = buffer
+
     # --- acting -----------------------------------------------------------------------------
 
     def predict(self, obs) -> np.ndarray:
