@@ -53,9 +53,11 @@ def test_refine_never_loses(run_dir, capsys):
     capsys.readouterr()
     assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--refine", "--refine-budget", "3000", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    r = data["refined"]
-    assert r["policy_score"] == pytest.approx(data["score"])
-    assert r["score"] >= data["score"] and r["evaluations"] > 0 and len(r["mounts"]) == 4
+    r, one = data["refined"], data["one_pass"]
+    # the refined placement is the answer; the policy's one pass stands beside it
+    assert data["score"] == r["score"] and data["mounts"] == r["mounts"]
+    assert r["policy_score"] == pytest.approx(one["score"])
+    assert r["score"] >= one["score"] and r["evaluations"] > 0 and len(r["mounts"]) == 4 == len(one["mounts"])
     # the kept answer is the best of the policy's, the cached local search's and the full-score refinement's
     assert r["score"] == max(r["policy_score"], r["local_score"], r["occlusion_score"])
     assert r["full_evaluations"] > 1
@@ -95,7 +97,7 @@ def test_experiments_write_tables(run_dir, tmp_path, capsys):
     common = ["--evaluations", "2", "--methods", "greedy", "--optimizer-budget", "30000", "--no-progress"]
     capsys.readouterr()
     assert main(["experiment", "table-4-1", "--out", str(out), "--box-run", str(run_dir), "--library-run", str(run_dir),
-                 "--two-thirds-run", str(run_dir), *common]) == 0
+                 "--two-thirds-run", str(run_dir), "--rows", "box,library,two-thirds,untrained", *common]) == 0
     md = (out / "table-4-1.md").read_text()
     assert "0.94 ± 0.03" in md and "0.47" in md and "untrained" in md
     table = json.loads((out / "table-4-1.json").read_text())

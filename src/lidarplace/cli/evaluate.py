@@ -17,7 +17,7 @@ from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOpt, RigOriginOpt
 
 @app.command()
 def evaluate(
-    at: Annotated[Optional[list[str]], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor.")] = None,
+    at: Annotated[Optional[list[str]], typer.Option("--at", help="Sensor optical centre X,Y,Z[,ROLL,PITCH,YAW] (metres, degrees); once per sensor. None with --plot: the %LO_1 map of one sensor anywhere, nothing placed yet.")] = None,
     rig: RigOpt = None,
     rig_origin: RigOriginOpt = None,
     vehicle: MaybeVehicleOpt = None,
@@ -31,6 +31,7 @@ def evaluate(
     blind_radius: Annotated[Optional[list[float]], typer.Option("--blind-radius", help="blind-zone: radius of a reported blind area, metres (default 5 and 10; the range is added); repeatable.")] = None,
     target: Annotated[Optional[list[str]], typer.Option("--target", help="targets: class pedestrian, cyclist or car (default all); repeatable.")] = None,
     min_points: Annotated[int, typer.Option("--min-points", help="targets: returns a target needs to be detectable.")] = 5,
+    normalisation: Annotated[str, typer.Option(help="weights (ours: a sector-weighted score over the weights' sum, the multi-resolution area over 1,080) or cells (Berens et al.'s: over the cell count, the raw area).")] = "weights",
     no_bodies: Annotated[bool, typer.Option("--no-bodies", help="Ignore occlusion by the other sensors' bodies.")] = False,
     radius: RadiusOpt = 10.0,
     height: HeightOpt = 4.0,
@@ -65,12 +66,15 @@ def evaluate(
         given = rig_input(rig, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
         mounts, model, veh, vehicle = list(given.mounts), list(given.lidars), given.vehicle, given.vehicle_spec
         opts = given.import_options
-    elif not at:
-        raise InputError("no sensors: give --at X,Y,Z[,ROLL,PITCH,YAW] once per sensor, or --rig FILE")
+    elif not at and not plot:
+        raise InputError("no sensors: give --at X,Y,Z[,ROLL,PITCH,YAW] once per sensor, or --rig FILE "
+                         "(or --plot --out RUN_DIR alone for the %LO_1 map with none placed)")
     else:
         vehicle, lidar = vehicle or "box", lidar or "thesis"
-        mounts = [Mount.parse(a) for a in at]
+        mounts = [Mount.parse(a) for a in at or []]
         opts = import_options(scale, units, up, forward)
+    if normalisation not in ("weights", "cells"):
+        raise InputError(f"--normalisation {normalisation!r}: expected weights or cells")
     sectors = _parse_sectors(sector or [])
     if rig is None:
         model = get_lidar(lidar)
@@ -78,7 +82,10 @@ def evaluate(
     if rig is None:
         veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
-                   MetricSpec(weighting, threshold, tuple(sorted(sectors.items()))), backend)
+                   MetricSpec(weighting, threshold, tuple(sorted(sectors.items())), normalisation), backend)
+    if not mounts:
+        _empty_map(veh, ev, out, plot, seed, no_progress, json_out, opts)
+        return
     result = ev.evaluate(mounts, occlude_bodies=not no_bodies)
     data = result.to_dict()
     data["vehicle"] = {"name": veh.name, "source": veh.source, "size": [float(x) for x in veh.size]}
@@ -95,8 +102,8 @@ def evaluate(
                 "command": "evaluate", "vehicle": vehicle, "at": at, "rig": None if rig is None else str(rig),
                 "rig_origin": rig_origin,
                 "lidar": [m.to_dict() for m in model] if isinstance(model, list) else model.to_dict(),
-                "weighting": weighting, "threshold": threshold, "sectors": sectors, "no_bodies": no_bodies,
-                "cylinder": ev.cylinder.to_dict(), "import": opts, "backend": backend, "seed": seed,
+                "weighting": weighting, "threshold": threshold, "sectors": sectors, "normalisation": normalisation,
+                "no_bodies": no_bodies, "cylinder": ev.cylinder.to_dict(), "import": opts, "backend": backend, "seed": seed,
                 **({"metrics": extra_options} if extra_options["metrics"] else {})}, extra_objects=extra_objects)
     if json_out:
         typer.echo(to_json(data))
@@ -141,6 +148,29 @@ def _write_run(out, veh, ev, result, data: dict, plot: bool, no_progress: bool, 
             from ..report.beyond import metric_figures
 
             metric_figures(veh, extra_objects, out)
+
+
+def _empty_map(veh, ev, out, plot: bool, seed: int, no_progress: bool, json_out: bool, import_opts: dict) -> None:
+    """``evaluate --plot`` with no ``--at``: the %LO_1 of one sensor at each surface candidate, no sensor
+    placed yet (the original's Fig. 4.5), into OUT/figures/next_sensor.{png,json}."""
+    from ..errors import InputError
+    from ..report.heatmap import empty_heatmap
+    from ..runio import to_json, vehicle_record, write_run
+
+    if not plot or out is None:
+        raise InputError("no --at given: give sensors to score, or --plot --out RUN_DIR for the %LO_1 map with none placed")
+    data = empty_heatmap(veh, ev, out, progress=not no_progress)
+    config = {"command": "evaluate", "vehicle": veh.name, "lidar": ev.lidar.to_dict() if hasattr(ev.lidar, "to_dict") else str(ev.lidar),
+              "at": [], "metric": ev.metric.to_dict(), "cylinder": ev.cylinder.to_dict(), "import": import_opts, "seed": seed}
+    write_run(out, config, {"kind": "evaluate", **data, "vehicle": vehicle_record(veh, import_opts),
+                            "cylinder": ev.cylinder.to_dict()})
+    if json_out:
+        typer.echo(to_json(data))
+        return
+    best = data["best"]
+    console().print(f"%LO_1 of one sensor anywhere on {veh.name}: best {best['score']:.5f} at "
+                    f"({best['x']:.3f}, {best['y']:.3f}, {best['z']:.3f}) m of {data['candidates']} candidates; "
+                    f"map in {out}/figures/next_sensor.png")
 
 
 def _print_table(data: dict) -> None:

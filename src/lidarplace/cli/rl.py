@@ -23,15 +23,19 @@ def train(
     holdout: Annotated[str, typer.Option(help="Fraction of the vehicles held out of training, e.g. 1/3 (seeded split).")] = "1/3",
     augment: Annotated[int, typer.Option(help="Random variants of the training library blueprints added to training (other sizes, roofs, roof fittings; never held out).")] = 0,
     k: KOpt = 4,
-    steps: Annotated[int, typer.Option(help="Environment steps (placements) in all.")] = 10_000,
+    preset: Annotated[str, typer.Option(help="Starting settings: default (ours) or original (the original's code: dense 6,000-point networks, log-cosh, random exploration, 1,000 steps, nearest-point snap; see lidarplace.rl.config). Options given explicitly override it.")] = "default",
+    steps: Annotated[Optional[int], typer.Option(help="Environment steps (placements) in all (default 10,000; original preset 1,000).")] = None,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points observed per vehicle (default: the agent config's).")] = None,
-    network: Annotated[str, typer.Option(help="Point encoder: pointnet or dense (the original's flattened points).")] = "pointnet",
+    network: Annotated[Optional[str], typer.Option(help="Point encoder: pointnet (default) or dense (the original's flattened points).")] = None,
+    noise: Annotated[Optional[str], typer.Option(help="Exploration noise: ou (default) or gaussian (sigma(t) = 1 / (t / 10 + 1) m, the original's).")] = None,
+    explore: Annotated[Optional[str], typer.Option(help="While learning act by the policy plus noise (policy, default) or uniformly at random over the action box (random, the original's).")] = None,
+    init: Annotated[Optional[str], typer.Option(help="Start from this policy or run's actor, critic and targets (`default`, a run directory or a policy file).")] = None,
     lidar: LidarOpt = "thesis",
-    snap: Annotated[str, typer.Option(help="Action to mounts: candidate (nearest 5 cm mount candidate) or surface (nearest surface point).")] = "candidate",
-    region: Annotated[Optional[list[str]], typer.Option("--region", help="Surface region sensors may go (roof, bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all); repeatable. Default: roof.")] = None,
-    action_frame: Annotated[str, typer.Option(help="Box the action spans: placement (the allowed surface's bounding box) or vehicle (its own, the observed points' frame).")] = "placement",
-    turn: Annotated[float, typer.Option(help="Probability that an episode shows the vehicle turned 180 degrees (front to back).")] = 0.5,
-    climb: Annotated[float, typer.Option(help="Metres: a sensor snapped to the foot of a higher roof part within this radius moves onto it (0: plain snapping).")] = 0.2,
+    snap: Annotated[Optional[str], typer.Option(help="Action to mounts: candidate (nearest 5 cm mount candidate, default), surface (nearest surface point) or point (nearest scan point + 0.2 m along its normal, the original's).")] = None,
+    region: Annotated[Optional[list[str]], typer.Option("--region", help="Surface region sensors may go (roof, bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all); repeatable. Default: roof (original preset: all).")] = None,
+    action_frame: Annotated[Optional[str], typer.Option(help="Box the action spans: placement (the allowed surface's bounding box, default), vehicle (its own, the observed points' frame) or fixed (the original's [-3,3] x [-3,3] x [0.5,3.5] m).")] = None,
+    turn: Annotated[Optional[float], typer.Option(help="Probability that an episode shows the vehicle turned 180 degrees (front to back); default 0.5 (original preset 0).")] = None,
+    climb: Annotated[Optional[float], typer.Option(help="Metres: a sensor snapped to the foot of a higher roof part within this radius moves onto it (0: plain snapping); default 0.2 (original preset 0).")] = None,
     checkpoint_every: Annotated[int, typer.Option(help="Steps between checkpoints.")] = 500,
     eval_every: Annotated[int, typer.Option(help="Steps between greedy-policy scorings on the training vehicles (the curve, and --keep best) (0: only at the end).")] = 500,
     keep: Annotated[str, typer.Option(help="policy.pt holds the best-scoring greedy policy of those scorings (best) or the last weights (last).")] = "best",
@@ -42,21 +46,28 @@ def train(
     no_progress: NoProgressOpt = False,
 ) -> None:
     """Train a DDPG placement policy on a set of vehicles (resumes an interrupted run in --out)."""
-    from ..rl.config import DDPGConfig
-    from ..rl.train import TrainConfig, parse_fraction
+    from ..rl.train import parse_fraction, preset_config
     from ..runio import to_json
     from .common import command_line, run_folder
 
     changes = _parse_set(set_ or [])
     for option, name, value in (("--k", "k", k), ("--network", "network", network), ("--seed", "seed", seed),
-                                ("--points", "n_points", points)):
+                                ("--points", "n_points", points), ("--noise", "noise", noise),
+                                ("--explore", "explore", explore)):
         _merge_option(ctx, changes, option, name, value)
-    agent = DDPGConfig().replace(**changes)
-    regions = ("roof",) if not region else (None if "all" in region else tuple(region))
-    cfg = TrainConfig(vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, steps=steps, lidar=lidar, snap=snap,
-                      regions=regions, action_frame=action_frame, turn=turn, climb=climb, agent=agent, checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep, workers=workers)
+    run = {"steps": steps, "snap": snap, "action_frame": action_frame, "turn": turn, "climb": climb}
+    run = {name: v for name, v in run.items() if v is not None}
+    if region:
+        run["regions"] = None if "all" in region else tuple(region)
+    cfg = preset_config(preset, vehicles=vehicles, holdout=parse_fraction(holdout), augment=augment, lidar=lidar,
+                        checkpoint_every=checkpoint_every, eval_every=eval_every, keep=keep, init=init, workers=workers,
+                        **run, agent=changes)
+    agent = cfg.agent
     with run_folder(out, command_line()):
         result = _train_reporting(out, cfg, progress=not no_progress)
+        from ..report.training import write_train_figures
+
+        write_train_figures(out, result)
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
         return
@@ -65,9 +76,12 @@ def train(
     if result.get("resumed_from") is not None:
         con.print(f"resumed the run in {out} at step {result['resumed_from']}")
     con.print(f"trained {result['steps']} steps on {len(result['train_vehicles'])} vehicle(s) "
-              f"({t['steps_per_second']:.1f} steps/s); held out {len(result['holdout_vehicles'])}")
-    con.print(f"greedy %LO_{cfg.agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
+              f"({t['steps_per_second']:.2f} steps/s); held out {len(result['holdout_vehicles'])}")
+    con.print(f"greedy %LO_{agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
               f"(policy.pt: the weights of step {result['policy_step']})")
+    q = result["q_grid"]
+    con.print(f"critic Q against the true %LO_{agent.k} over {q['size']} x {q['size']} positions on {q['vehicle']}: "
+              f"Pearson {q['pearson']:.3f}, Spearman {q['spearman']:.3f}")
     con.print(f"policy: {Path(out) / 'policy.pt'}   curve: {Path(out) / 'curve.png'}   TensorBoard: {Path(out) / 'tensorboard'}")
 
 
@@ -185,7 +199,6 @@ def place(
     k: KOpt = 4,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points to observe (must be the policy's; default: the policy's).")] = None,
     refine: Annotated[bool, typer.Option("--refine", help="Polish the policy's answer: the optimizers' 1-swap local search on 5 cm mount candidates, then their full-score (occlusion-aware) refinement.")] = False,
-    refine_method: Annotated[str, typer.Option(help="Optimizer for --refine.")] = "local",
     refine_budget: Annotated[str, typer.Option(help="Budget of --refine: evaluations, Ns seconds, or both.")] = "300000,60s",
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the one the policy was trained with).")] = None,
     climb: Annotated[Optional[float], typer.Option(help="Metres: climb radius of the snap (default: the policy's own; 0: plain snapping).")] = None,
@@ -200,8 +213,8 @@ def place(
     """Place k sensors on a vehicle with a trained policy: one forward pass, then a full evaluation."""
     import contextlib
 
-    from ..rl.train import load_policy, place as run_place, policy_path
-    from ..runio import check_out_dir, to_json, vehicle_record, write_run
+    from ..rl.policy import load_policy, policy_path
+    from ..runio import check_out_dir
     from .common import command_line, load_vehicle_cli, parse_budget, run_folder
 
     if out is not None:
@@ -212,30 +225,47 @@ def place(
     agent = load_policy(policy, k=k, n_points=points)
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     with run_folder(out, command_line()) if out is not None else contextlib.nullcontext():
-        placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
-        _warn_overlap(placed)
-        data = {
-            "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
-            "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
-            "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
-            "climb": placed["env"].climb,
-        }
-        if refine:
-            from ..rl.refine import refine_placement
-
-            refined = refine_placement(placed["env"], placed["mounts"], method=refine_method, budget=refine_budget, seed=seed)
-            data["refined"] = refined
-        if out is not None:
-            config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
-                      "points": points, "refine": refine, "refine_method": refine_method, "refine_budget": refine_budget,
-                      "lidar": lidar, "climb": climb, "import": import_options(scale, units, up, forward), "seed": seed}
-            record = vehicle_record(veh, import_options(scale, units, up, forward))
-            write_run(out, config, {"kind": "place", **data, "vehicle": record,
-                                    "evaluation": placed["evaluation"].to_dict()})
+        data = _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budget, lidar, climb,
+                          import_options(scale, units, up, forward), seed, out)
     if json_out:
+        from ..runio import to_json
+
         typer.echo(to_json(data))
         return
     _print_place(data)
+
+
+def _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budget, lidar, climb, opts, seed, out) -> dict:
+    """One forward pass (and ``refine``: the refined answer beside it), written to ``out`` when given."""
+    from ..lidar import Mount
+    from ..rl.policy import place as run_place
+    from ..runio import vehicle_record, write_run
+
+    placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
+    _warn_overlap(placed)
+    data = {
+        "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
+        "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
+        "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
+        "climb": placed["env"].climb,
+    }
+    evaluation = placed["evaluation"]
+    if refine:
+        from ..rl.refine import refine_placement
+
+        refined = refine_placement(placed["env"], placed["mounts"], budget=refine_budget, seed=seed)
+        data["refined"] = refined
+        # The refined placement is the answer; the policy's one pass stays beside it.
+        data["one_pass"] = {"score": data["score"], "mounts": data["mounts"]}
+        data["score"], data["mounts"] = refined["score"], refined["mounts"]
+        evaluation = placed["env"].evaluator(0).evaluate([Mount(**m) for m in refined["mounts"]], check=False)
+    if out is not None:
+        config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
+                  "points": points, "refine": refine, "refine_budget": refine_budget,
+                  "lidar": lidar, "climb": climb, "import": opts, "seed": seed}
+        write_run(out, config, {"kind": "place", **data, "vehicle": vehicle_record(veh, opts),
+                                "evaluation": evaluation.to_dict(), "counts": evaluation.counts.tolist()})
+    return data
 
 
 def _warn_overlap(placed: dict) -> None:
@@ -254,66 +284,114 @@ def _warn_overlap(placed: dict) -> None:
 
 def _print_place(data: dict) -> None:
     con = console()
+    if "refined" in data:
+        r, one = data["refined"], data["one_pass"]
+        con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']}: policy {data['policy']}, refined "
+                                               f"({r['evaluations']} cached and {r['full_evaluations']} full evaluations)"))
+        con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold] refined   "
+                  f"(one pass of the policy: {one['score']:.5f}, forward pass {data['inference_ms']:.1f} ms)")
+        con.print(mounts_table(one["mounts"], "the policy's one-pass placement"))
+        return
     con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']} by policy {data['policy']}"))
     con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   forward pass {data['inference_ms']:.1f} ms")
-    if "refined" in data:
-        r = data["refined"]
-        con.print(mounts_table(r["mounts"], f"refined ({r['method']}, {r['evaluations']} cached and "
-                                            f"{r['full_evaluations']} full evaluations)"))
-        con.print(f"refined %LO_{data['k']} = [bold]{r['score']:.5f}[/bold]")
 
 
 @app.command()
 def experiment(
-    name: Annotated[str, typer.Argument(help="table-4-1 (the test box, k = 4) or holdout (the held-out third of the library).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the tables (Markdown, JSON) and the training runs.")],
+    name: Annotated[str, typer.Argument(help="table-4-1 (the test box, k = 4), holdout (held-out vehicles, Fig. 4.6), sensitivity (configurations x k, Fig. 4.1) or berens (Berens et al. on vehicle.audi.etron, 4.3).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the tables (Markdown, JSON), the figure and the training runs.")],
     steps: Annotated[int, typer.Option(help="Training steps of each policy the experiment trains itself.")] = 10_000,
     box_run: Annotated[Optional[Path], typer.Option(help="Policy trained on the box (else trained into OUT/train-box).")] = None,
     library_run: Annotated[Optional[Path], typer.Option(help="Policy trained on all library vehicles (else OUT/train-library).")] = None,
     two_thirds_run: Annotated[Optional[Path], typer.Option(help="Policy trained on 2/3 of the library (else OUT/train-two-thirds).")] = None,
+    original_run: Annotated[Optional[Path], typer.Option(help="table-4-1: policy trained with --preset original on the box, its budget (else OUT/train-original).")] = None,
+    original_our_budget_run: Annotated[Optional[Path], typer.Option(help="table-4-1: the same with our budget, --steps (else OUT/train-original-our-budget).")] = None,
+    rows: Annotated[Optional[str], typer.Option(help="table-4-1: rows, comma-separated (box, library, two-thirds, untrained, original, original-our-budget; default all).")] = None,
     evaluations: Annotated[int, typer.Option(help="Evaluations per policy (fresh point samples).")] = 20,
-    vehicles: Annotated[str, typer.Option(help="holdout: the vehicle set split 2/3 : 1/3 (library, DIR or NAME,...).")] = "library",
+    vehicles: Annotated[str, typer.Option(help="holdout: the vehicle set split 2/3 : 1/3; sensitivity: the training vehicles (library, DIR or NAME,...).")] = "library",
+    vehicle: Annotated[Optional[str], typer.Option(help="sensitivity: the vehicle scored (default box); berens: the vehicle (default vehicle.audi.etron).")] = None,
     extra: Annotated[Optional[str], typer.Option(help="holdout: more unseen vehicles (DIR of meshes or NAME,...), e.g. ../shared/vehicles.")] = None,
-    optimizer_budget: Annotated[str, typer.Option(help="Budget of each optimizer run for the 'optimizers' best' column.")] = "30s",
-    methods: Annotated[Optional[str], typer.Option(help="Optimizers for the 'optimizers' best' column, comma-separated "
-                                                         "(default: greedy,ga,cmaes,milp for table-4-1; greedy,milp for holdout).")] = None,
-    refine: Annotated[bool, typer.Option("--refine/--no-refine", help="holdout: also the refined placements.")] = True,
+    config: Annotated[Optional[list[str]], typer.Option("--config", help="sensitivity: a configuration LABEL:NAME=VALUE;NAME=VALUE (DDPGConfig fields); repeatable (default: ours and four of the original's choices).")] = None,
+    ks: Annotated[str, typer.Option(help="sensitivity: the k values, comma-separated.")] = "1,2,3,4",
+    policy: Annotated[str, typer.Option(help="berens: the policy (`default`, a run or a file).")] = "default",
+    lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="berens: the LiDAR of every row (default the policy's; geneticopt: Berens et al.'s).")] = None,
+    normalisation: Annotated[str, typer.Option(help="berens: weights (ours) or cells (Berens et al.'s normalisation).")] = "weights",
+    optimizer_budget: Annotated[Optional[str], typer.Option(help="Budget of each optimizer run (default 30s; berens: Berens et al.'s 12,020 evaluations).")] = None,
+    methods: Annotated[Optional[str], typer.Option(help="Optimizers, comma-separated (default: greedy,ga,cmaes,milp for table-4-1; "
+                                                         "greedy,milp for holdout; ga,greedy,milp for berens).")] = None,
+    refine: Annotated[bool, typer.Option("--refine/--no-refine", help="holdout, berens: also the refined placements.")] = True,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="Agent hyperparameter NAME=VALUE of the policies the experiment trains; repeatable.")] = None,
     seed: SeedOpt = 0,
     json_out: JsonOpt = False,
     no_progress: NoProgressOpt = False,
 ) -> None:
-    """Reproduce the original's experiments; tables beside the original's numbers and the optimizers' best."""
+    """Reproduce the original's experiments: a table (Markdown, JSON) and a figure each, beside the original's numbers."""
     from ..errors import InputError
+    from ..report.experiments import write_experiment_figure
+    from ..rl.config import DDPGConfig
     from ..runio import to_json
     from .common import command_line, parse_budget, run_folder
 
-    if name not in ("table-4-1", "holdout"):
-        raise InputError(f"unknown experiment {name!r}: table-4-1 or holdout")
-    for option, run in (("--box-run", box_run), ("--library-run", library_run), ("--two-thirds-run", two_thirds_run)):
+    if name not in EXPERIMENTS:
+        raise InputError(f"unknown experiment {name!r}: {', '.join(EXPERIMENTS)}")
+    for option, run in (("--box-run", box_run), ("--library-run", library_run), ("--two-thirds-run", two_thirds_run),
+                        ("--original-run", original_run), ("--original-our-budget-run", original_our_budget_run)):
         if run is not None and not Path(run).exists():
             raise InputError(f"{option} {run}: no such run directory or policy file")
-    parse_budget(optimizer_budget, "--optimizer-budget")
+    if optimizer_budget is not None:
+        parse_budget(optimizer_budget, "--optimizer-budget")
     chosen = {} if methods is None else {"optimizer_methods": tuple(m.strip() for m in methods.split(",") if m.strip())}
+    budget = {} if optimizer_budget is None else {"optimizer_budget": optimizer_budget}
+    agent_changes = DDPGConfig.parse_changes(set_ or [])
+    progress = not no_progress
     with run_folder(out, command_line()):
-        result = _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, evaluations, vehicles, extra,
-                                 optimizer_budget, refine, seed, not no_progress, chosen)
+        result = _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, original_run,
+                                 original_our_budget_run, rows, evaluations, vehicles, vehicle, extra, config, ks,
+                                 policy, lidar, normalisation, optimizer_budget, methods, refine, seed, chosen, budget,
+                                 agent_changes, progress)
+        figure = write_experiment_figure(out, result)
     if json_out:
         typer.echo(to_json(result))
         return
     console().print(result["markdown"])
+    console().print(f"figure: {figure}")
 
 
-def _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, evaluations, vehicles, extra,
-                    optimizer_budget, refine, seed, progress, chosen) -> dict:
+EXPERIMENTS = ("table-4-1", "holdout", "sensitivity", "berens")
+"""The experiments `lidarplace experiment` runs."""
+
+
+def _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, original_run, original_our_budget_run,
+                    rows, evaluations, vehicles, vehicle, extra, config, ks, policy, lidar, normalisation,
+                    optimizer_budget, methods, refine, seed, chosen, budget, agent_changes, progress) -> dict:
+    from ..errors import InputError
     from ..rl import experiments
 
-    no_progress = not progress
     if name == "table-4-1":
-        result = experiments.table_4_1(out, steps=steps, runs={"box": box_run, "library": library_run, "two-thirds": two_thirds_run},
-                                       evaluations=evaluations, optimizer_budget=optimizer_budget, seed=seed,
-                                       progress=not no_progress, **chosen)
+        runs = {"box": box_run, "library": library_run, "two-thirds": two_thirds_run, "original": original_run,
+                "original-our-budget": original_our_budget_run}
+        which = {} if rows is None else {"rows": tuple(r.strip() for r in rows.split(",") if r.strip())}
+        result = experiments.table_4_1(out, steps=steps, runs=runs, evaluations=evaluations, seed=seed, progress=progress,
+                                       agent_changes=agent_changes, **which, **budget, **chosen)
     elif name == "holdout":
         result = experiments.holdout(out, steps=steps, run=two_thirds_run, vehicles=vehicles, extra=extra,
-                                     evaluations=evaluations, optimizer_budget=optimizer_budget, refine=refine,
-                                     seed=seed, progress=not no_progress, **chosen)
+                                     evaluations=evaluations, refine=refine, seed=seed, progress=progress, **budget, **chosen)
+    elif name == "sensitivity":
+        from ..rl.sensitivity import parse_configs, sensitivity
+
+        try:
+            k_values = tuple(int(k) for k in ks.split(",") if k.strip())
+        except ValueError:
+            raise InputError(f"--ks {ks!r}: expected whole numbers such as 1,2,3,4") from None
+        result = sensitivity(out, parse_configs(config) if config else None, k_values, vehicles=vehicles,
+                             vehicle=vehicle or "box", steps=steps, evaluations=evaluations, seed=seed,
+                             agent_changes=agent_changes, progress=progress)
+    elif name == "berens":
+        from ..rl.berens import berens
+
+        result = berens(out, vehicle=vehicle or "vehicle.audi.etron", policy=policy, lidar=lidar, normalisation=normalisation,
+                        budget=optimizer_budget, evaluations=evaluations, refine=refine, seed=seed,
+                        **({} if methods is None else {"methods": chosen["optimizer_methods"]}))
+    else:
+        raise InputError(f"unknown experiment {name!r}: {', '.join(EXPERIMENTS)}")
     return result

@@ -181,7 +181,7 @@ class CoverageCache:
         """(C,) bool: cells no element sees."""
         col_w = sector_weights(self.cylinder, dict(self.metric.sectors))
         cell_w = np.ones(n_cells) if col_w is None else np.repeat(col_w, self.cylinder.n_height)
-        cell_w = cell_w / cell_w.sum()
+        cell_w = cell_w / (cell_w.sum() if getattr(self.metric, "normalisation", "weights") == "weights" else n_cells)
         self.cell_weight = cell_w
         """(C,) float64: the normalised weight of each flat cell."""
         kept = np.flatnonzero(~self.always & ~self.never)

@@ -78,6 +78,8 @@ class Section:
     """Table, Figure, Note and Markup blocks, in order."""
     needs_plotly: bool = False
     """The page must inline plotly.js for it."""
+    collapsed: bool = False
+    """Folded away under its title (details/summary): for raw dumps at the end."""
 
 
 @dataclass(frozen=True)
@@ -90,3 +92,5 @@ class ReportContext:
     """config.json, when there."""
     run_dir: Path | None
     """Where they live (figures/ beside them), when known."""
+    raw: Mapping | None = None
+    """result.json as written, when ``result`` is a view of it (a train run shows its placement)."""

@@ -32,6 +32,7 @@ from . import figures as F
 from .blocks import Cell, Figure, Markup, Note, ReportContext, Section, Table  # noqa: F401  (Cell: importable here)
 from .run_figures import best_of, counts_of, mounts_of, score_and_k
 from .view3d import SCENE_DIV, cylinder_mesh, scene_3d, scene_html  # noqa: F401  (SCENE_DIV, cylinder_mesh: importable here)
+from . import runs
 
 log = logging.getLogger(__name__)
 
@@ -155,6 +156,9 @@ _CAPTIONS = {
     "training": "Training curves.",
     "path": "Positions chosen during training.",
     "critic": "The critic's Q over the surface beside the true %LO.",
+    "q_grid": "Critic Q against the true %LO over a grid of positions (Pearson and Spearman in its title).",
+    "action_path": "Placements chosen during training, top and side views (one point per step).",
+    "experiment": "The experiment's figure.",
 }
 
 
@@ -268,9 +272,19 @@ def training_section(ctx: ReportContext) -> Section | None:
     return _table_section("Training", "training", _curve_table(ctx.result))
 
 
+def run_tables_section(ctx: ReportContext) -> list[Section]:
+    """The tables of train and experiment runs (:mod:`lidarplace.report.runs`), each with its notes."""
+    out = []
+    for n, (title, header, rows, notes) in enumerate(runs.run_tables(ctx.raw or ctx.result)):
+        out.append(Section(title, f"table{n + 1}", (_table(header, rows), *(Note(line, "help") for line in notes))))
+    return out
+
+
 def figures_section(ctx: ReportContext) -> Section | None:
     """Figures drawn from result.json, then the other files in RUN_DIR/figures, then notes on what is missing."""
     made, notes = result_figures(ctx.result, ctx.run_dir)
+    more, more_notes = runs.run_figures(ctx.raw or ctx.result, ctx.run_dir)
+    made, notes = made + more, notes + more_notes
     blocks = [_img(data, "image/png", caption, name) for name, caption, data in made]
     extra, extra_notes = file_figures(ctx.run_dir, {name for name, _, _ in made})
     blocks += [_img(data, mime, caption, name) for name, caption, data, mime in extra]
@@ -279,6 +293,9 @@ def figures_section(ctx: ReportContext) -> Section | None:
 
 
 def summary_section(ctx: ReportContext) -> Section | None:
+    raw = ctx.raw or ctx.result
+    if str(raw.get("kind")) in ("train", "experiment"):  # the raw dump last, folded: the sections above say what matters
+        return Section("Summary of result.json", "summary", (_kv_table(_summary_rows(raw)),), collapsed=True)
     return Section("Summary of result.json", "summary", (_kv_table(_summary_rows(ctx.result)),))
 
 
@@ -304,7 +321,8 @@ def beyond_section(ctx: ReportContext) -> list[Section]:
 
 SectionFn = Callable[[ReportContext], "Section | Sequence[Section] | None"]
 SECTIONS: tuple[SectionFn, ...] = (
-    view_section, sensors_section, optimizers_section, training_section, beyond_section, figures_section,
+    view_section, sensors_section, optimizers_section, training_section, run_tables_section, beyond_section,
+    figures_section,
     summary_section, config_section, versions_section,
 )
 """The page's sections, in order: add yours here (see the module docstring)."""
@@ -315,8 +333,10 @@ SECTIONS: tuple[SectionFn, ...] = (
 def _title(result: Mapping, run_dir: Path | None) -> tuple[str, str]:
     """The page's title and the line under it."""
     kind = str(result.get("kind", "run"))
+    raw, result = result, runs.view(result)
     veh = result.get("vehicle") if isinstance(result.get("vehicle"), Mapping) else {}
     score, k = score_and_k(result)
+    title = runs.title(raw, kind, veh, run_dir)
     subtitle = []
     if score is not None:
         subtitle.append(f"%LO_{k if k else ''} = {score:.5f}")
@@ -326,7 +346,7 @@ def _title(result: Mapping, run_dir: Path | None) -> tuple[str, str]:
         subtitle.append(f"LiDAR {_fmt(result['lidar'])}")
     if run_dir is not None:
         subtitle.append(f"run {run_dir.name}")
-    return f"lidarplace {kind}: {veh.get('name', 'vehicle')}", " · ".join(subtitle)
+    return title, " · ".join(subtitle)
 
 
 def _template():
@@ -346,12 +366,12 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
     if not isinstance(result, Mapping):
         raise InputError("result.json must hold a JSON object")
     run_dir = Path(run_dir) if run_dir is not None else None
-    ctx = ReportContext(result, config, run_dir)
+    ctx = ReportContext(runs.view(result), config, run_dir, raw=result)
     built: list[Section] = []
     for fn in sections:
         made = fn(ctx)
         built += [] if made is None else [made] if isinstance(made, Section) else list(made)
-    title, subtitle = _title(result, run_dir)
+    title, subtitle = _title(result, run_dir)  # from result.json as written (it takes the view itself)
     # plotly.js goes in once, inline: the page must work offline.
     plotly_js = get_plotlyjs() if any(s.needs_plotly for s in built) else ""
     return _template().render(title=title, subtitle=subtitle, plotly_js=plotly_js, sections=built)
