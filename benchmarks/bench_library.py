@@ -9,7 +9,7 @@ import statistics
 import time
 
 from lidarplace import library
-from lidarplace.vehicle import load_vehicle
+from lidarplace.loader import load_vehicle
 
 from .run import median_time
 

@@ -63,13 +63,12 @@ def test_a_wrong_way_import_breaks_the_contract(tmp_path, module, wrong_way):
     assert "BROKEN" in run.stdout and module.removesuffix(".py") in run.stdout
 
 
-def test_load_vehicle_keeps_its_old_names():
-    """loader.load_vehicle is the one function; lidarplace.load_vehicle and the old spelling
-    lidarplace.vehicle.load_vehicle (kept for code written before loader.py) resolve to it."""
+def test_load_vehicle_lives_in_the_loader_alone():
+    """loader.load_vehicle is the one function (lidarplace.load_vehicle is it); the core Vehicle
+    module no longer dispatches to the loaders built on it."""
     import lidarplace
+    import lidarplace.vehicle
     from lidarplace.loader import load_vehicle
-    from lidarplace.vehicle import load_vehicle as old_spelling
 
-    assert lidarplace.load_vehicle is load_vehicle and old_spelling is load_vehicle
-    with pytest.raises(ImportError):
-        from lidarplace.vehicle import no_such_name  # noqa: F401
+    assert lidarplace.load_vehicle is load_vehicle
+    assert not hasattr(lidarplace.vehicle, "load_vehicle")

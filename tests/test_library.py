@@ -9,7 +9,8 @@ import pytest
 from lidarplace import library
 from lidarplace.errors import InputError
 from lidarplace.raycast import make_caster
-from lidarplace.vehicle import Vehicle, load_vehicle
+from lidarplace.vehicle import Vehicle
+from lidarplace.loader import load_vehicle
 
 SHARED_CSV = Path(__file__).resolve().parents[2] / "shared" / "carla_vehicles.csv"
 PACKAGE_CSV = Path(library.__file__).parent / "data" / "carla_vehicles.csv"
@@ -264,7 +265,7 @@ def test_a_callers_meta_change_does_not_reach_the_next_get():
     original = first.meta["class"]
     first.meta["class"] = "spaceship"
     assert library.get("vehicle.audi.tt").meta["class"] == original != "spaceship"
-    from lidarplace.vehicle import load_vehicle
+    from lidarplace.loader import load_vehicle
 
     assert load_vehicle("vehicle.audi.tt").meta["class"] == original
 

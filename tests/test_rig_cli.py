@@ -109,7 +109,7 @@ def test_frame_checks_name_the_problem(tmp_path, capsys, run):
     err = bad(capsys, "evaluate", "--rig", str(tmp_path / "big.json"))
     assert "0.01x" in err and "made for a vehicle 486 m long" in err
     # the vehicle's mesh read at twice its size (the importer itself refuses a 100x one: > 30 m)
-    from lidarplace.vehicle import load_vehicle
+    from lidarplace.loader import load_vehicle
 
     mesh = tmp_path / "etron.stl"
     load_vehicle(VEHICLE).to_trimesh().export(mesh)

@@ -14,7 +14,7 @@ from lidarplace import library
 from lidarplace.errors import InputError
 from lidarplace.lidar import Mount, get_lidar
 from lidarplace.rigs import Rig, export_rig, find_axles, load_rig, rear_axle
-from lidarplace.vehicle import load_vehicle
+from lidarplace.loader import load_vehicle
 
 yourdfpy = pytest.importorskip("yourdfpy", reason="yourdfpy (test extra) is not installed")
 

@@ -88,7 +88,7 @@ def test_a_trials_score_is_its_saved_policys(swept):
     import numpy as np
 
     from lidarplace.rl.train import load_policy, place
-    from lidarplace.vehicle import load_vehicle
+    from lidarplace.loader import load_vehicle
 
     out = swept / "out"
     f = next((out / "trials").glob("*/heldout.json"))

@@ -106,12 +106,3 @@ class Vehicle:
         l, w, h = self.size
         return f"Vehicle({self.name!r}, {l:.3f} x {w:.3f} x {h:.3f} m, {len(self.faces)} triangles)"
 
-
-def __getattr__(name: str):
-    # Old spelling ``from lidarplace.vehicle import load_vehicle``, kept while code written before
-    # lidarplace.loader existed is moved over; new code imports it from lidarplace.loader.
-    if name == "load_vehicle":
-        from .loader import load_vehicle
-
-        return load_vehicle
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

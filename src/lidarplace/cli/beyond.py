@@ -145,7 +145,7 @@ def family(
     config = {"command": "family", "vehicles": vehicles, "k": k, "lidar": lidar, "aggregate": aggregate,
               "objective": objective, "spacing": spacing, "min_points": min_points, "time_limit": time_limit, "seed": seed}
     from ..rl.train import resolve_vehicles
-    from ..vehicle import load_vehicle
+    from ..loader import load_vehicle
 
     loaded = [load_vehicle(s.spec, **dict(s.options)) for s in resolve_vehicles(vehicles)]
     result = run_family(loaded, k, lidar, aggregate, objective, spacing, min_points, time_limit,

@@ -59,7 +59,7 @@ def export(
     from ..lidar import get_lidar
     from ..rigs import FORMATS, export_rig, in_our_frame, load_rig
     from ..runio import to_json
-    from ..vehicle import load_vehicle
+    from ..loader import load_vehicle
 
     del seed  # an export draws nothing at random; accepted so every command takes --seed
     if to not in FORMATS:

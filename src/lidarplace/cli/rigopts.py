@@ -47,7 +47,7 @@ def rig_input(path: Path, vehicle: str | None, lidar: str | None, import_opts: d
     from ..errors import InputError
     from ..lidar import get_lidar
     from ..rigs import check_frame, load_rig
-    from ..vehicle import load_vehicle
+    from ..loader import load_vehicle
 
     rig = load_rig(path)
     spec = vehicle or rig.vehicle

@@ -13,7 +13,7 @@ from ..evaluate import Evaluator
 from ..lidar import get_lidar
 from ..raycast import SensorPose
 from ..runio import vehicle_record
-from ..vehicle import load_vehicle
+from ..loader import load_vehicle
 from .budget import SolveConfig, affordable_costs, pareto_front, separation_rows, solve_budget
 from .objectives import candidate_table, parse_objective
 from .space import SearchSpace, SpaceConfig

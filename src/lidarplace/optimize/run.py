@@ -29,7 +29,8 @@ from ..evaluate import Evaluator, MetricSpec
 from ..lidar import Mount
 from ..occupancy import Cylinder
 from ..runio import begin_run, read_json, to_json, vehicle_record, write_json_atomic, write_run
-from ..vehicle import Vehicle, load_vehicle
+from ..vehicle import Vehicle
+from ..loader import load_vehicle
 from .methods import METHODS, body_cache, default_budget, finish, full_evaluator, make_optimizer, method_config
 from .base import Budget, drive
 from .cache import CoverageCache, cache_key

@@ -30,7 +30,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..lidar import LidarModel, Mount, get_lidar, rotation_matrix
-from ..vehicle import Vehicle, load_vehicle
+from ..vehicle import Vehicle
+from ..loader import load_vehicle
 from .coords import CLIMB_STEP, CLIMB_TIE, TOP_REGIONS, CoordinatesMixin, support_lift
 from .separation import SEPARATION_TOL, SeparationMixin
 
@@ -184,7 +185,7 @@ def _angle_values(bounds: tuple[float, float], step: float) -> np.ndarray:
 class SearchSpace(SeparationMixin, CoordinatesMixin):
     """The elements a sensor may take, their mounts, separation conflicts and continuous coordinates.
 
-    vehicle : the vehicle (or a name/path for :func:`lidarplace.vehicle.load_vehicle`).
+    vehicle : the vehicle (or a name/path for :func:`lidarplace.loader.load_vehicle`).
     config : what may be placed where.
     candidates : mount candidates to use instead of :func:`lidarplace.surface.mount_candidates`
         (anything with ``points``, ``normals`` and ``regions``), for ``surface`` placement.

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ..errors import InputError
-from ..vehicle import load_vehicle
+from ..loader import load_vehicle
 from .experiments import _evaluate_policy, _fmt, _optimizers_best, _write, markdown
 
 BERENS_GA = {"population": 20, "elite": 14}

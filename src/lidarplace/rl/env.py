@@ -54,7 +54,8 @@ from ..errors import InputError
 from ..evaluate import Evaluator, MetricSpec
 from ..lidar import LidarModel, Mount, get_lidar
 from ..occupancy import Cylinder
-from ..vehicle import Vehicle, load_vehicle
+from ..vehicle import Vehicle
+from ..loader import load_vehicle
 from . import ENV_ID
 
 log = logging.getLogger(__name__)

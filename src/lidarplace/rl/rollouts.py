@@ -50,7 +50,7 @@ class RewardWorker:
     """A Ray actor's state: its own environment over the training vehicles (built on the worker)."""
 
     def __init__(self, specs: Sequence[dict], kwargs: dict):
-        from ..vehicle import load_vehicle
+        from ..loader import load_vehicle
         from .env import LidarPlacementEnv
 
         self.env = LidarPlacementEnv([load_vehicle(s["spec"], **s.get("options", {})) for s in specs], **kwargs)

@@ -14,7 +14,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..vehicle import load_vehicle
+from ..loader import load_vehicle
 from .experiments import _evaluate_policy, _fmt, _write, markdown
 
 CONFIGS: dict[str, dict] = {

@@ -13,7 +13,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..meshio import FORMATS
-from ..vehicle import Vehicle, load_vehicle
+from ..vehicle import Vehicle
+from ..loader import load_vehicle
 
 MESH_SUFFIXES = tuple(FORMATS)
 """Mesh files a --vehicles DIR contributes (the importer's formats)."""

@@ -183,7 +183,7 @@ def rung_steps(config: SweepConfig, rung: int) -> int:
 def heldout_score(run_dir: Path, held: list[str], k: int, seed: int) -> dict:
     """Mean one-pass %LO_k of the run's policy on the held-out vehicles (one point sample each, ``seed``)."""
     from ..rl.train import load_policy, place
-    from ..vehicle import load_vehicle
+    from ..loader import load_vehicle
 
     agent = load_policy(run_dir, k=k)
     per = {name: float(place(agent, load_vehicle(name), seed=seed)["score"]) for name in held}
