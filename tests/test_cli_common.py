@@ -131,7 +131,9 @@ def test_progress_lines_every_five_percent():
 
 @pytest.fixture()
 def captured_train(monkeypatch):
-    """rl.train.train replaced by a recorder of the TrainConfig it is given."""
+    """rl.train.train replaced by a recorder of the TrainConfig it is given (and the figures of its
+    run, which it does not make, by nothing)."""
+    import lidarplace.report.training as report_training
     import lidarplace.rl.train as rl_train
 
     seen = {}
@@ -139,9 +141,11 @@ def captured_train(monkeypatch):
     def fake(out, cfg, progress=True, on_step=None):
         seen["cfg"] = cfg
         return {"steps": cfg.steps, "train_vehicles": [], "holdout_vehicles": [], "timings": {"steps_per_second": 1.0},
-                "final_greedy": {"train_mean": 0.0}, "policy_step": 0}
+                "final_greedy": {"train_mean": 0.0}, "policy_step": 0,
+                "q_grid": {"size": 0, "vehicle": "box", "pearson": 0.0, "spearman": 0.0}}
 
     monkeypatch.setattr(rl_train, "train", fake)
+    monkeypatch.setattr(report_training, "write_train_figures", lambda out, result: None)
     return seen
 
 
