@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from lidarplace.cli import main
-from lidarplace.optimize import RunConfig
 
 VEHICLE = "vehicle.audi.etron"
 AT = ["--at", "0.5,0.4,1.7,0,10,45", "--at", "-0.5,-0.4,1.7,5,0,-30", "--at", "1.1,0,1.55,0,-7.5,180"]
@@ -158,10 +157,6 @@ def test_bad_export_options(run, tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-HAS_START = {"start", "keep"} <= set(RunConfig.__dataclass_fields__)
-
-
-@pytest.mark.skipif(not HAS_START, reason="needs RunConfig.start/keep from the certification work")
 def test_optimize_rig_keep_leaves_those_sensors_unmoved(tmp_path, capsys):
     rig_run = tmp_path / "start"
     start = ["--at", "1.0,0.5,1.835", "--at", "-1.0,-0.5,1.835", "--at", "0,0,1.835"]
@@ -179,11 +174,6 @@ def test_optimize_rig_keep_leaves_those_sensors_unmoved(tmp_path, capsys):
     assert "sensor 5 is not in the rig" in bad(capsys, "optimize", "--rig", str(tmp_path / "r.urdf"), "--keep", "1,5")
     inside = carla_rig(tmp_path / "inside.json", {"x": 0, "y": 0, "z": 0.6})
     assert "inside the vehicle" in bad(capsys, "optimize", "--rig", str(inside), "--method", "greedy")
-
-
-@pytest.mark.skipif(HAS_START, reason="RunConfig.start/keep are here: the test above runs instead")
-def test_optimize_rig_says_what_it_needs_until_then(run, capsys):
-    assert "needs RunConfig.start/keep" in bad(capsys, "optimize", "--rig", str(run), "--keep", "1")
 
 
 def test_optimize_takes_carla_lidar_lists(capsys):

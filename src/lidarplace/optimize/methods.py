@@ -109,10 +109,11 @@ def _check_type(method: str, name: str, field, value) -> None:
 
 def make_optimizer(space: SearchSpace, method: str, seed: int = 0, cache=None, options: dict | None = None,
                    budget: Budget | None = None, full_score: Callable | None = None,
-                   known: Sequence = ()) -> Optimizer:
+                   known: Sequence = (), keep=None) -> Optimizer:
     """The optimizer of ``method`` with its config built from ``options`` (field names of its config).
 
     full_score, known : the MILP's full evaluation and other methods' (indices, full score) answers.
+    keep : (fixed, free space, its element map) of :mod:`.forced` to hold sensors fixed; None: none.
     """
     options = dict(options or {})
     if method == "milp" and budget is not None and budget.seconds is not None:
@@ -123,7 +124,13 @@ def make_optimizer(space: SearchSpace, method: str, seed: int = 0, cache=None, o
         config = dataclasses.replace(config, lazy=False)
     cls = _CLASSES[method][0]
     if method == "milp":
-        return cls(space, seed, config, cache=cache, full_score=full_score, known=known)
+        return cls(space, seed, config, cache=cache, full_score=full_score, known=known,
+                   forced=keep[0] if keep is not None else None)
+    if keep is not None:
+        from .forced import Forced
+
+        fixed, free, free_to_element = keep
+        return Forced(space, cls(free, seed, config), fixed, free_to_element)
     return cls(space, seed, config)
 
 

@@ -109,8 +109,10 @@ class MILP(Optimizer):
     name = "milp"
 
     def __init__(self, space: SearchSpace, seed: int = 0, config: MILPConfig | None = None,
-                 cache=None, full_score: Callable | None = None, known: Sequence = ()):
+                 cache=None, full_score: Callable | None = None, known: Sequence = (), forced=None):
         super().__init__(space, seed)
+        self.forced = forced
+        """Kept sensors (:class:`lidarplace.optimize.forced.Fixed`): their x fixed to 1; None: none."""
         if cache is None:
             raise InputError("the MILP needs the coverage cache")
         self.config = config or MILPConfig()
@@ -147,17 +149,26 @@ class MILP(Optimizer):
         hi = np.concatenate([prog.upper, np.ones(len(extra_rows))])
         options = {"time_limit": max(time_left, 0.05), "mip_rel_gap": self.config.mip_rel_gap,
                    "presolve": self.config.presolve, "disp": False}
+        lower = np.zeros(len(prog.c))
+        if self.forced is not None:  # kept sensors: x = 1 on their (type, element) rows
+            lower[self.space.slot_type[self.forced.slots] * self.space.n + self.forced.elements] = 1.0
         return milp(prog.c, constraints=[LinearConstraint(A, lo, hi)], integrality=prog.integrality,
-                    bounds=Bounds(0.0, 1.0), options=options)
+                    bounds=Bounds(lower, 1.0), options=options)
 
     def _decode(self, prog: Program, xvec: np.ndarray) -> np.ndarray:
         """x values -> (k,) elements in slot order."""
         space = self.space
         x = np.asarray(xvec[: prog.n_x]).reshape(space.n_types, space.n)
         out = np.full(space.k, -1, dtype=np.int64)
+        kept_slots = self.forced.slots if self.forced is not None else np.zeros(0, np.int64)
+        if self.forced is not None:
+            out[kept_slots] = self.forced.elements
         for t in range(space.n_types):
             slots = np.flatnonzero(space.slot_type == t)
-            chosen = np.argsort(-x[t], kind="stable")[: len(slots)]
+            kept = out[slots[np.isin(slots, kept_slots)]]
+            slots = slots[~np.isin(slots, kept_slots)]
+            order = np.argsort(-x[t], kind="stable")
+            chosen = order[~np.isin(order, kept)][: len(slots)]
             out[slots] = np.sort(chosen)
         return out
 
@@ -249,6 +260,10 @@ class MILP(Optimizer):
             if self._model_pairs([answer]) == 0:
                 status = "bound not met: joint shadows"  # the incumbent's pairs are modelled already
                 break
+        if own_set is None and self.forced is not None and best_set is not None:
+            log.warning("MILP found no answer within %.1f s: reporting the best known one with the MILP bound", cfg.time_limit)
+            own_set, own_full = np.asarray(best_set, dtype=np.int64), best_full
+            status += ", best known answer"
         if own_set is None:
             log.warning("MILP found no answer within %.1f s: reporting greedy's with the MILP bound", cfg.time_limit)
             own_set = drive(Greedy(space, self.seed), self.cache).indices

@@ -71,8 +71,11 @@ def _pareto(score: np.ndarray, clearance: np.ndarray) -> np.ndarray:
 
 
 def refine(space: SearchSpace, cache: CoverageCache, evaluator: Evaluator, indices: np.ndarray,
-           config: RefineConfig | None = None) -> Refined:
-    """Improve the full score of ``indices`` (k,) by one-sensor moves (see the module docstring)."""
+           config: RefineConfig | None = None, fixed_slots=()) -> Refined:
+    """Improve the full score of ``indices`` (k,) by one-sensor moves (see the module docstring).
+
+    fixed_slots : sensor slots (0-based) that never move (kept sensors).
+    """
     cfg = config or RefineConfig()
     t0 = time.perf_counter()
     current = np.asarray(indices, dtype=np.int64).copy()
@@ -82,7 +85,7 @@ def refine(space: SearchSpace, cache: CoverageCache, evaluator: Evaluator, indic
     k = space.k
     while spent < cfg.evaluations:
         improved = False
-        for slot in range(k):
+        for slot in (s for s in range(k) if s not in set(int(f) for f in fixed_slots)):
             if spent >= cfg.evaluations:
                 break
             others = np.delete(current, slot)

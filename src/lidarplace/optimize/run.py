@@ -104,8 +104,6 @@ class RunConfig:
         keep = tuple(int(i) for i in self.keep)
         if keep and not start:
             raise InputError("--keep needs a start rig")
-        if keep:  # honest refusal: fixed sensors are not built into the caches and the MILP yet
-            raise InputError("--keep: holding start sensors fixed is not supported yet; give the start rig alone")
         if any(not 1 <= i <= len(start) for i in keep) or len(set(keep)) != len(keep):
             raise InputError(f"--keep {','.join(map(str, keep))}: sensor numbers 1..{len(start)}, each once")
         object.__setattr__(self, "keep", keep)
@@ -138,6 +136,7 @@ def _fingerprint(cache, config: RunConfig, method: str, known: list | None = Non
     payload = {"cache": cache.key, "space": config.space.to_dict(), "metric": config.metric.to_dict(),
                "method": method, "budget": config.budget_of(method).to_dict(), "seed": config.seed,
                "options": config.options.get(method, {}), "objective": "body-aware", "start": config.start,
+               "keep": list(config.keep),
                "known": [[int(i) for i in x] for x, _ in known or []]}
     return hashlib.sha1(to_json(payload, indent=None).encode()).hexdigest()[:16]
 
@@ -177,7 +176,15 @@ class _Run:
 
     def __init__(self, config: RunConfig, out: Path | None, vehicle: Vehicle, progress: Progress | None):
         self.config, self.out, self.progress = config, out, progress
-        self.space = space = SearchSpace(vehicle, config.space)
+        self.layout_space = space = SearchSpace(vehicle, config.space)
+        self.keep = None
+        if config.keep:  # kept sensors: extra elements forced into every set (see .forced)
+            from .forced import free_space, with_fixed
+
+            slots = [i - 1 for i in config.keep]
+            space, fixed = with_fixed(space, [Mount(*config.start[s]) for s in slots], slots)
+            self.keep = (fixed, *free_space(space, fixed))
+        self.space = space
         for m in config.methods:  # bad options fail before any ray is cast
             method_config(m, config.options.get(m))
         self.evaluator = Evaluator(vehicle, space.model_types[0], config.cylinder, config.metric, config.backend)
@@ -222,7 +229,7 @@ class _Run:
             log.warning("%s: not a usable checkpoint of this run; running %s again", ckpt, m)
         budget = config.budget_of(m)
         opt = make_optimizer(self.space, m, config.seed, self.objective, config.options.get(m), budget,
-                             full_score=self.full_score, known=known or ())
+                             full_score=self.full_score, known=known or (), keep=self.keep)
         cb = (lambda e, s, b, _m=m: self.progress.method(_m, e, s, b)) if self.progress is not None else None
         result = drive(opt, self.objective, Budget() if m == "milp" else budget, cb)
         t1 = time.perf_counter()
@@ -237,7 +244,7 @@ class _Run:
         t1 = time.perf_counter()
         out = {}
         for name in self.config.layouts:
-            idx = layout_indices(self.space, name)
+            idx = layout_indices(self.layout_space, name)  # its elements are the first of self.space's
             ev = self.full_ev.evaluate(self.space.mounts(idx), check=True)
             out[name] = {"score": self.objective.score(idx), "score_full": ev.score, "indices": [int(i) for i in idx],
                          "mounts": [mt.to_dict() for mt in ev.mounts]}
@@ -252,19 +259,33 @@ class _Run:
         space = self.space
         mounts = [Mount(*m) for m in self.config.start]
         ev = self.full_ev.evaluate(mounts, check=True)
-        near = np.array([int(np.argmin(np.linalg.norm(space.positions[space.slot_type[i]] - m.position, axis=1)))
-                         for i, m in enumerate(mounts)])
-        if not space.feasible(near[None])[0]:
-            near = space.repair(near)
+        if self.keep is not None:
+            near = self._start_kept(mounts)
+        else:
+            near = np.array([int(np.argmin(np.linalg.norm(space.positions[space.slot_type[i]] - m.position, axis=1)))
+                             for i, m in enumerate(mounts)])
+            if not space.feasible(near[None])[0]:
+                near = space.repair(near)
         return {"score": self.objective.score(near), "score_full": ev.score, "indices": [int(i) for i in near],
                 "mounts": [m.to_dict() for m in mounts], "evaluations": 1, "seconds": 0.0,
                 "counts": ev.counts.tolist()}
+
+    def _start_kept(self, mounts: list) -> np.ndarray:
+        """The start's indices under keep: the kept elements, and the nearest allowed candidates of the others."""
+        fixed, free, sel = self.keep
+        free_slots = np.setdiff1d(np.arange(self.space.k), fixed.slots)
+        near = np.array([int(np.argmin(np.linalg.norm(free.positions[free.slot_type[j]] - mounts[s].position, axis=1)))
+                         for j, s in enumerate(free_slots)])
+        if not free.feasible(near[None])[0]:
+            near = free.repair(near)
+        return fixed.fill(self.space.k, near[None], sel)[0]
 
     def refine(self, order: list) -> dict | None:
         if self.config.refine <= 0 or not order:
             return None
         t1 = time.perf_counter()
-        refined = _refine_best(self.space, self.objective, self.full_ev, self.entries, order, self.config.refine)
+        fixed_slots = self.keep[0].slots if self.keep is not None else ()
+        refined = _refine_best(self.space, self.objective, self.full_ev, self.entries, order, self.config.refine, fixed_slots)
         self.timings["refine"] = time.perf_counter() - t1
         return refined
 
@@ -309,6 +330,8 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
     run.timings["total"] = time.perf_counter() - t_start
     bound = _bound(run.entries.get("milp"))
     certificate = _certificate(best["score_full"], bound, run.space.n, run.timings["total"])
+    if config.keep:  # the bound is over placements with the kept sensors where they are
+        certificate["keep"] = list(config.keep)
     result = _result(run, vehicle, config_dict, order, layouts, start, refined, best, bound, certificate)
     if out is not None:
         write_run(out, config_dict, result)
@@ -341,6 +364,7 @@ def _result(run: _Run, vehicle, config_dict: dict, order: list, layouts: dict, s
         "score": best["score_full"],
         "score_cached": run.cache.score(np.array(best["indices"])),
         "mounts": best["mounts"],
+        "keep": list(config.keep),
         "timings": run.timings,
     }
 
@@ -365,14 +389,15 @@ def _certificate(score: float, bound: dict | None, candidates: int, seconds: flo
             "proved": bool(gap is not None and gap <= tol), "candidates": candidates, "seconds": seconds}
 
 
-def _refine_best(space, cache, evaluator, entries: dict, order: list, evaluations: int) -> dict | None:
+def _refine_best(space, cache, evaluator, entries: dict, order: list, evaluations: int, fixed_slots=()) -> dict | None:
     """Refine the answer of best full score (and the best body-aware one when it differs); the better result."""
     by_full = max(order, key=lambda m: entries[m]["score_full"])
     by_cached = max(order, key=lambda m: entries[m]["score"])
     starts = [by_full] + ([by_cached] if entries[by_cached]["indices"] != entries[by_full]["indices"] else [])
     best = None
     for m in starts:
-        r = refine(space, cache, evaluator, np.array(entries[m]["indices"]), RefineConfig(evaluations=max(1, evaluations // len(starts))))
+        r = refine(space, cache, evaluator, np.array(entries[m]["indices"]), RefineConfig(evaluations=max(1, evaluations // len(starts))),
+                   fixed_slots)
         entry = {"from": m, "score": r.score, "score_full": r.score_full, "start_full": r.start_full,
                  "indices": [int(i) for i in r.indices], "mounts": [mt.to_dict() for mt in r.evaluation.mounts],
                  "evaluations": r.evaluations, "seconds": r.seconds, "moves": r.moves,
