@@ -157,11 +157,14 @@ def test_start_rig_is_scored_and_never_beaten_by_a_worse_answer(box):
     assert len(result["mounts"]) == 3
 
 
-def test_keep_is_refused_in_one_line():
+def test_keep_and_start_are_checked_in_one_line():
     from lidarplace.errors import InputError
 
     rig = ((0.3, 0.3, 1.835, 0, 0, 0), (-0.3, -0.3, 1.835, 0, 0, 0))
-    with pytest.raises(InputError, match="not supported yet"):
-        RunConfig(space=SpaceConfig(k=2), start=rig, keep=(1,))
+    assert RunConfig(space=SpaceConfig(k=2), start=rig, keep=(1,)).keep == (1,)  # tests/test_optimize_keep.py runs it
+    with pytest.raises(InputError, match="sensor numbers 1..2"):
+        RunConfig(space=SpaceConfig(k=2), start=rig, keep=(3,))
+    with pytest.raises(InputError, match="needs a start rig"):
+        RunConfig(space=SpaceConfig(k=2), keep=(1,))
     with pytest.raises(InputError, match="start rig of 2 sensors for k = 3"):
         RunConfig(space=SpaceConfig(k=3), start=rig)
