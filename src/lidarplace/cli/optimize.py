@@ -251,7 +251,8 @@ def _print(result: dict) -> None:
     space = result["space"]
     t = Table(title=f"%LO_{result['k']} on {result['vehicle']['name']}: {space['elements']} candidates "
                     f"({', '.join(space['config']['regions'] or ['all regions'])}), lidar {result['lidar']}, "
-                    f"sensors' bodies counted")
+                    f"sensors' bodies counted" + (f", sensor(s) {', '.join(map(str, result['keep']))} kept"
+                                                  if result.get("keep") else ""))
     for col in ("method", "full", "evaluations", "time [s]", "gap to bound"):
         t.add_column(col, justify="right" if col != "method" else "left")
 
@@ -266,6 +267,8 @@ def _print(result: dict) -> None:
     for name, m in result["layouts"].items():
         t.add_row(f"[dim]layout {name}[/dim]", f"{m['score_full']:.5f}", "1", "-", gap(m.get("gap")))
     con.print(t)
+    if result.get("keep") and result["layouts"]:
+        con.print("[dim]layouts move every sensor (the kept ones too): baselines outside the kept-sensor bound[/dim]")
     refined = result.get("refined")
     if refined:
         con.print(f"refined {refined['from']} with {refined['evaluations']} full evaluations: "
@@ -282,5 +285,6 @@ def _certificate_line(cert: dict) -> str:
     if cert.get("bound") is None:
         return "certificate: no bound (no MILP bound below 1.0 on the full objective)"
     head = "optimal" if cert.get("proved") else f"within {cert['gap']:.3%} of the best possible"
-    return (f"certificate: {head} on the {cert['candidates']} candidates, full objective "
+    kept = f" with sensor(s) {', '.join(map(str, cert['keep']))} kept where they are" if cert.get("keep") else ""
+    return (f"certificate: {head} on the {cert['candidates']} candidates{kept}, full objective "
             f"(score {cert['score']:.5f}, bound {cert['bound']:.5f}, {cert['seconds']:.1f} s)")

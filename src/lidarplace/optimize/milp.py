@@ -220,6 +220,8 @@ class MILP(Optimizer):
             if not self.space.feasible(answer[None])[0]:  # cannot happen with every conflict covered; be safe
                 log.warning("MILP answer breaks the separation: repaired")
                 answer = self.space.repair(answer)
+                if self.forced is not None and not np.array_equal(answer[self.forced.slots], self.forced.elements):
+                    answer = None  # the repair moved a kept sensor: no answer this round
         self.stats = {"groups": prog.groups, "variables": len(prog.c), "nonzeros": int(prog.rows.nnz),
                       "shadow_terms": prog.shadow_terms}
         return answer, upper, res

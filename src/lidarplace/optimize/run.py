@@ -11,6 +11,10 @@ the run's answer is the best full score of any method or of the refinement. The 
 seeded with the others' answers, and its bound caps the full score of every placement on the
 candidate set: ``certificate`` = {objective: full, score S, bound B (None when no bound below 1 is
 known), gap (B - S) / B, proved, candidates, seconds}.
+
+``keep`` (1-based sensors of ``start``): those sensors stay exactly as given (:mod:`.forced`): they are
+extra elements in every set, the methods search the other slots, the MILP fixes them, the
+refinement leaves them, and the certificate (``keep`` in it) is over placements with them fixed.
 """
 
 from __future__ import annotations
@@ -329,7 +333,8 @@ def run_optimize(config: RunConfig, out_dir: str | Path | None = None, vehicle: 
     best["method"] = best_name
     run.timings["total"] = time.perf_counter() - t_start
     bound = _bound(run.entries.get("milp"))
-    certificate = _certificate(best["score_full"], bound, run.space.n, run.timings["total"])
+    candidates_n = len(run.keep[2]) if run.keep is not None else run.space.n  # under keep: the free sensors'
+    certificate = _certificate(best["score_full"], bound, candidates_n, run.timings["total"])
     if config.keep:  # the bound is over placements with the kept sensors where they are
         certificate["keep"] = list(config.keep)
     result = _result(run, vehicle, config_dict, order, layouts, start, refined, best, bound, certificate)
@@ -356,7 +361,7 @@ def _result(run: _Run, vehicle, config_dict: dict, order: list, layouts: dict, s
         "cache": {**run.objective.describe(), "path": str(run.cache_path) if run.cache_path else None},
         "methods": {m: _with_gap(run.entries[m], upper) for m in order if m != "start"},
         "start": _with_gap(start, upper) if start is not None else None,
-        "layouts": {n: _with_gap(v, upper) for n, v in layouts.items()},
+        "layouts": {n: _with_gap(v, None if config.keep else upper) for n, v in layouts.items()},  # keep: not bounded
         "bound": bound,
         "certificate": certificate,
         "refined": {k: v for k, v in refined.items() if k != "counts"} if refined else None,
