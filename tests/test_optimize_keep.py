@@ -133,3 +133,19 @@ def test_cli_bad_keep_is_one_line_exit_2(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["best"]["mounts"][1]["x"] == START[1][0] and out["best"]["mounts"][3]["y"] == 0.6
     assert len(out["mounts"]) == 4
+
+
+def test_a_tilted_kept_sensor_stays_tilted_and_a_run_folder_resumes(tmp_path):
+    """The kept mount's angles are off the space's orientation grid (upright only): still exact."""
+    start = ((0.7, 0.45, 1.9, 3.0, -7.5, 42.0), START[1], START[2])
+    config = RunConfig(space=SpaceConfig(k=3, lidar="vlp16", spacing=0.5), methods=("greedy", "ga"),
+                       budget=Budget(60), layouts=(), start=start, keep=(1,), refine=5, seed=2)
+    first = run_optimize(config, tmp_path / "run")
+    got = first["mounts"][0]
+    assert [got[a] for a in ("x", "y", "z", "roll", "pitch", "yaw")] == list(start[0])
+    assert fresh(first["mounts"]) == first["score"]
+    again = run_optimize(config, tmp_path / "run")
+    assert all(e.get("resumed") for e in again["methods"].values())
+    assert again["mounts"] == first["mounts"] and again["score"] == first["score"]
+    saved = json.loads((tmp_path / "run" / "result.json").read_text())
+    assert saved["keep"] == [1] and saved["mounts"][0] == first["mounts"][0]
