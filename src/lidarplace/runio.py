@@ -171,7 +171,7 @@ _TYPES = {
     # field: the JSON types the commands write it as (checked where present; the report draws
     # what it can of the rest and notes what it cannot)
     "k": int, "score": _NUMBER, "steps": int, "best": dict, "methods": dict, "layouts": dict,
-    "curve": (dict, list), "rows": list, "vehicle": (dict, str), "mounts": list,
+    "curve": (dict, list), "rows": (list, dict), "vehicle": (dict, str), "mounts": list,
 }
 
 
