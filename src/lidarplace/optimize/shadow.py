@@ -22,6 +22,7 @@ import numpy as np
 from ..lidar import LidarModel
 from ..occupancy import Cylinder, wall_hits
 from ..raycast import RayCaster, body_blocks
+from ..raycast.bodies import sphere_windows
 
 _EDGE = 1e-4
 """Metres on the wall: a hit this close to a cell edge counts for both cells (float32 kernels)."""
@@ -44,27 +45,8 @@ def body_windows(model: LidarModel, pos_s, rot_s, pos_b, radius_b, half_b):
 
     Returns (c0, c1, q0, nq) per pair: channels c0 <= c < c1, azimuths q0 <= q < q0 + nq (mod n_az).
     """
-    el, az, full_circle, step = _grid(model)
-    n_ch, n_az = len(el), len(az)
     v = np.einsum("pji,pj->pi", rot_s, pos_b - pos_s)  # body centre in the shooter's frame
-    dist = np.linalg.norm(v, axis=1)
-    bound = np.hypot(radius_b, half_b)
-    overlap = dist <= bound * 1.001
-    safe = np.where(overlap, 1.0, dist)
-    alpha = np.arcsin(np.minimum(bound / safe, 1.0)) + 1e-6
-    el_c = np.arcsin(np.clip(v[:, 2] / safe, -1.0, 1.0))
-    c0 = np.where(overlap, 0, np.searchsorted(el, el_c - alpha, side="left"))
-    c1 = np.where(overlap, n_ch, np.searchsorted(el, el_c + alpha, side="right"))
-    reach = np.abs(el_c) + alpha
-    with np.errstate(divide="ignore", invalid="ignore"):
-        spread = np.where(reach < np.pi / 2, np.sin(alpha) / np.cos(reach), 2.0)
-    whole = overlap | (spread >= 1.0)
-    half = np.arcsin(np.minimum(spread, 1.0)) + 1e-6
-    az_c = np.arctan2(v[:, 1], v[:, 0])
-    az_c = np.mod(az_c - az[0], 2 * np.pi) if full_circle else np.mod(az_c + np.pi, 2 * np.pi) - np.pi - az[0]
-    q0 = np.where(whole, 0, np.ceil((az_c - half) / step)).astype(np.int64)
-    nq = np.clip(np.where(whole, n_az, np.floor((az_c + half) / step).astype(np.int64) - q0 + 1), 0, n_az)
-    return c0.astype(np.int64), np.maximum(c1, c0).astype(np.int64), q0, nq
+    return sphere_windows(model, v, np.hypot(radius_b, half_b))
 
 
 def widen(model: LidarModel, windows, delta):

@@ -142,29 +142,19 @@ class PairWindows:
         return self.nc * self.nq
 
 
-def pair_windows(sensors: list, members: list[int]) -> PairWindows:
-    """The windows of :class:`PairWindows`: each body's bounding sphere seen from the shooter, in
-    the shooter's frame, where its rays form a regular grid of elevations and azimuths."""
-    model = sensors[members[0]].model
+def sphere_windows(model, v: np.ndarray, bound: np.ndarray):
+    """The rays of ``model`` that can meet spheres of radius ``bound`` centred at ``v``: channels
+    c0 <= c < c1 and azimuths q0 <= q < q0 + nq (mod n_az, q0 may be negative on a full circle).
+
+    v : (p, 3) float64 metres, sensor frame; bound : (p,) float64 metres. Returns four (p,) int64.
+    A sphere around the sensor itself (overlap) takes every ray.
+    """
     el = np.deg2rad(model.elevation_angles())
     az = np.deg2rad(model.azimuth_angles())
     n_ch, n_az = len(el), len(az)
     full_circle = model.horizontal_fov >= 360.0
     step = (2 * np.pi if full_circle else np.deg2rad(model.horizontal_fov)) / n_az
-    pos = np.array([x.mount.position for x in sensors])
-    rot = np.array([x.mount.rotation() for x in sensors])
-    radius = np.array([x.model.body_diameter / 2 for x in sensors])
-    half_height = np.array([x.model.body_height / 2 for x in sensors])
-
-    rows, bodies = np.meshgrid(np.arange(len(members)), np.arange(len(sensors)), indexing="ij")
-    shooter = np.asarray(members, dtype=np.int64)[rows.ravel()]
-    rows, bodies = rows.ravel(), bodies.ravel()
-    keep = bodies != shooter
-    rows, bodies, shooter = rows[keep], bodies[keep], shooter[keep]
-
-    v = np.einsum("pji,pj->pi", rot[shooter], pos[bodies] - pos[shooter])  # body centre, sensor frame
     dist = np.linalg.norm(v, axis=1)
-    bound = np.hypot(radius[bodies], half_height[bodies])
     overlap = dist <= bound * 1.001
     safe = np.where(overlap, 1.0, dist)
     alpha = np.arcsin(np.minimum(bound / safe, 1.0)) + 1e-6
@@ -182,10 +172,30 @@ def pair_windows(sensors: list, members: list[int]) -> PairWindows:
     else:
         az_c = np.mod(az_c + np.pi, 2 * np.pi) - np.pi - az[0]
     q0 = np.where(whole, 0, np.ceil((az_c - half) / step)).astype(np.int64)
-    nq = np.where(whole, n_az, np.floor((az_c + half) / step).astype(np.int64) - q0 + 1)
-    nq = np.clip(nq, 0, n_az)
-    nc = np.maximum(c1 - c0, 0).astype(np.int64)
-    return PairWindows(rows, shooter, bodies, c0.astype(np.int64), nc, q0, nq, full_circle)
+    nq = np.clip(np.where(whole, n_az, np.floor((az_c + half) / step).astype(np.int64) - q0 + 1), 0, n_az)
+    return c0.astype(np.int64), np.maximum(c1, c0).astype(np.int64), q0, nq
+
+
+def pair_windows(sensors: list, members: list[int]) -> PairWindows:
+    """The windows of :class:`PairWindows`: each body's bounding sphere seen from the shooter, in
+    the shooter's frame, where its rays form a regular grid of elevations and azimuths."""
+    model = sensors[members[0]].model
+    full_circle = model.horizontal_fov >= 360.0
+    pos = np.array([x.mount.position for x in sensors])
+    rot = np.array([x.mount.rotation() for x in sensors])
+    radius = np.array([x.model.body_diameter / 2 for x in sensors])
+    half_height = np.array([x.model.body_height / 2 for x in sensors])
+
+    rows, bodies = np.meshgrid(np.arange(len(members)), np.arange(len(sensors)), indexing="ij")
+    shooter = np.asarray(members, dtype=np.int64)[rows.ravel()]
+    rows, bodies = rows.ravel(), bodies.ravel()
+    keep = bodies != shooter
+    rows, bodies, shooter = rows[keep], bodies[keep], shooter[keep]
+
+    v = np.einsum("pji,pj->pi", rot[shooter], pos[bodies] - pos[shooter])  # body centre, sensor frame
+    c0, c1, q0, nq = sphere_windows(model, v, np.hypot(radius[bodies], half_height[bodies]))
+    nc = c1 - c0
+    return PairWindows(rows, shooter, bodies, c0, nc, q0, nq, full_circle)
 
 
 def shadowed_rays(sensors: list, members: list[int]) -> np.ndarray:

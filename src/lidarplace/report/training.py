@@ -152,14 +152,20 @@ def train_report_figures(result: Mapping, run_dir: Path | None) -> tuple[list[tu
 
 
 def write_train_figures(run_dir: str | Path, result: Mapping | None = None) -> list[Path]:
-    """The Q and action-path figures of a train run into RUN_DIR/figures/ (PNG); returns the paths."""
+    """RUN_DIR/curve.png, and the Q and action-path figures of a train run into RUN_DIR/figures/ (PNG);
+    returns the paths."""
+    from .curves import is_train_curve, write_train_curve
     from .figures import save_figure
 
     run_dir = Path(run_dir)
+    paths = []
+    if isinstance(result, Mapping) and is_train_curve(result.get("curve")):
+        title = (f"{run_dir.name}: DDPG on {len(result.get('train_vehicles') or [])} vehicle(s), "
+                 f"k = {(result.get('agent') or {}).get('k', '?')}")
+        paths.append(write_train_curve(result["curve"], run_dir / "curve.png", title))
     made, notes = train_report_figures(result or {}, run_dir)
     for note in notes:
         log.warning("%s", note)
-    paths = []
     for stem, _, fig in made:
         paths += save_figure(fig, run_dir / "figures", stem, ("png",))
     return paths

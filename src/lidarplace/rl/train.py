@@ -7,7 +7,7 @@ A run directory holds::
     policy.pt        the trained policy alone (small: what ``lidarplace place`` loads)
     best.pt          the best-scoring greedy policy of the scorings (``--keep best``)
     tensorboard/     TensorBoard event files (reward, losses, noise scale, speed)
-    curve.png        the training curve; its data is in result.json under ``curve``
+    curve.png        the training curve (drawn by the command, lidarplace.report); its data is in result.json under ``curve``
     q_grid.npz       the critic's Q and the true %LO_k over a grid of positions (Fig. 4.2)
     path.npz         every step's placement (the action path, Figs. 4.4 / 4.7)
     result.json      the outcome (written last)
@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..runio import atomic_path, begin_run, read_json, write_run
+from ..runio import begin_run, read_json, write_run
 from . import callbacks as cb
 from .config import ORIGINAL, ORIGINAL_TRAIN, ORIGINAL_UNMAPPED, PRESETS, DDPGConfig
 from .policy import DEFAULT_POLICY, default_policy_path, load_policy, place, policy_env, policy_path
@@ -175,29 +175,6 @@ def _curve(agent) -> dict:
     }
 
 
-def plot_curve(curve: dict, path: Path, title: str) -> None:
-    """The training curve as a PNG (matplotlib, Agg back end), written atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
-    ax.plot(curve["steps"], curve["reward_mean"], label=f"reward with exploration (mean of {curve['window']} steps)")
-    if curve["greedy_steps"]:
-        ax.plot(curve["greedy_steps"], curve["greedy_score"], "o-", label="policy without exploration noise")
-    ax.set_xlabel("environment steps (placements)")
-    ax.set_ylabel("%LO_k")
-    ax.set_ylim(0, 1)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    ax.set_title(title)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-
-
 def preset_config(name: str, **changes) -> TrainConfig:
     """The TrainConfig of a preset (``default`` or ``original``: :data:`ORIGINAL` and
     :data:`ORIGINAL_TRAIN`), with ``changes`` on top (``agent`` as a dict of DDPGConfig changes)."""
@@ -325,7 +302,6 @@ def _result(out: Path, cfg: TrainConfig, agent, kept, kept_step: int, env, eval_
     from .diagnostics import correlations, path_arrays, q_grid, save_npz
 
     curve = _curve(agent)
-    plot_curve(curve, out / "curve.png", f"{out.name}: DDPG on {len(env.vehicles)} vehicle(s), k = {cfg.agent.k}")
     final_train = greedy_scores(kept, env, eval_indices, seed=cfg.agent.seed + 2)
     placement = _placement(kept, env, seed=cfg.agent.seed + 2)
     grid = q_grid(kept, env, 0, seed=cfg.agent.seed + 3)
