@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 import typer
 
 from . import app
-from .common import JsonOpt, NoProgressOpt, OutOpt, SeedOpt, VehicleOpt, console
+from .common import JsonOpt, LidarOpt, NoProgressOpt, OutOpt, SeedOpt, VehicleOpt, console
 
 ObjectiveOpt = Annotated[str, typer.Option("--objective", help="lo (%LO_k), blind:R (seen ground within R m), or targets:CLASS[:LO-HI] (detectable fraction in a distance band, m).")]
 RegionsOpt = Annotated[str, typer.Option("--regions", help="Surface regions for candidates, comma-separated (roof, bonnet, boot, ...).")]
@@ -125,7 +125,7 @@ def _print_budget(result: dict) -> None:
 def family(
     vehicles: Annotated[str, typer.Option("--vehicles", help="Comma-separated vehicles (library names, variant:NAME:SEED, mesh files) or a folder of meshes.")],
     k: Annotated[int, typer.Option("--k", help="Number of sensors in the rig.")] = 4,
-    lidar: Annotated[str, typer.Option("--lidar", "-l", help="LiDAR preset of every sensor.")] = "thesis",
+    lidar: LidarOpt = "thesis",
     aggregate: Annotated[str, typer.Option("--aggregate", help="mean or worst: the family score over the vehicles.")] = "mean",
     objective: ObjectiveOpt = "lo",
     spacing: SpacingOpt = 0.25,

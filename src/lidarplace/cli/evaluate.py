@@ -83,8 +83,11 @@ def evaluate(
         veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     ev = Evaluator(veh, model, cylinder_cli(radius, height, cell_size),
                    MetricSpec(weighting, threshold, tuple(sorted(sectors.items())), normalisation), backend)
-    if not mounts:
-        _empty_map(veh, ev, out, plot, seed, no_progress, json_out, opts)
+    if not mounts:  # the %LO_1 map with none placed, in the run folder held like any other run
+        import contextlib
+
+        with run_folder(out, command_line()) if out is not None else contextlib.nullcontext():
+            _empty_map(veh, ev, out, plot, seed, no_progress, json_out, opts)
         return
     result = ev.evaluate(mounts, occlude_bodies=not no_bodies)
     data = result.to_dict()

@@ -330,10 +330,10 @@ SECTIONS: tuple[SectionFn, ...] = (
 
 # --- the page -------------------------------------------------------------------------------
 
-def _title(result: Mapping, run_dir: Path | None) -> tuple[str, str]:
-    """The page's title and the line under it."""
-    kind = str(result.get("kind", "run"))
-    raw, result = result, runs.view(result)
+def _title(ctx: ReportContext) -> tuple[str, str]:
+    """The page's title (from result.json as written) and the line under it (from what the page shows)."""
+    raw, result, run_dir = ctx.raw or ctx.result, ctx.result, ctx.run_dir
+    kind = str(raw.get("kind", "run"))
     veh = result.get("vehicle") if isinstance(result.get("vehicle"), Mapping) else {}
     score, k = score_and_k(result)
     title = runs.title(raw, kind, veh, run_dir)
@@ -371,7 +371,7 @@ def render_report(result: Mapping, config: Mapping | None = None, run_dir: str |
     for fn in sections:
         made = fn(ctx)
         built += [] if made is None else [made] if isinstance(made, Section) else list(made)
-    title, subtitle = _title(result, run_dir)  # from result.json as written (it takes the view itself)
+    title, subtitle = _title(ctx)
     # plotly.js goes in once, inline: the page must work offline.
     plotly_js = get_plotlyjs() if any(s.needs_plotly for s in built) else ""
     return _template().render(title=title, subtitle=subtitle, plotly_js=plotly_js, sections=built)
