@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from lidarplace.blindzone import BlindZoneSpec, area_from_nearest, blind_zone, hull_radius, single_nearest
+from lidarplace.blindzone import BlindZoneSpec, area_from_nearest, blind_zone, ground_rays, hull_radius, single_nearest
 from lidarplace.errors import InputError
 from lidarplace.lidar import Mount, get_lidar, world_rays
 from lidarplace.raycast import SensorPose, body_blocks, caster_for
@@ -144,3 +144,71 @@ def test_cli_metric_bad_input(capsys):
     assert main(["evaluate", "--at", "0,0,1.835", "--metric", "blind-zone", "--blind-bin", "0.7"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "\n" not in err
+
+
+def _fused_available(vehicle) -> bool:
+    from lidarplace.raycast import MitsubaCaster
+
+    return isinstance(caster_for(vehicle), MitsubaCaster)
+
+
+def _agree(fused, reference, atol=1e-6):
+    assert np.array_equal(np.isfinite(fused.nearest_m), np.isfinite(reference))
+    finite = np.isfinite(reference)
+    assert np.allclose(fused.nearest_m[finite], reference[finite], rtol=0.0, atol=atol)
+
+
+@pytest.mark.parametrize("mounts", [
+    [(1.5, 1, 1.835), (1.5, -1, 1.835), (-1.5, 1, 1.835), (-1.5, -1, 1.835)],
+    [(1.6, 0.0, 1.0), (1.6, 0.12, 1.0), (-1.6, 0.5, 0.6, 0, 20, 180)],
+    [(1.6, 0.0, 1.0, 0, 0, 37.0), (-1.6, 0.1, 1.0, 5, 0, 0), (0.2, 1.05, 1.2, 0, 0, 90)],  # yawed, rolled
+])
+def test_fused_kernel_matches_brute_force_and_numpy_path(mounts):
+    """The fused Dr.Jit kernel against the float64 brute force in this file and the NumPy rounds."""
+    box = Vehicle.box()
+    if not _fused_available(box):
+        pytest.skip("the fused blind-zone kernel needs the Mitsuba back end")
+    model = get_lidar("carla-default")
+    sensors = [SensorPose(model, Mount(*m)) for m in mounts]
+    fused = blind_zone(caster_for(box), sensors, fused=True)
+    _agree(fused, _brute_force(box, sensors))
+    _agree(fused, blind_zone(caster_for(box), sensors, fused=False).nearest_m)
+
+
+@pytest.mark.parametrize("preset", ["thesis", "vlp16"])
+def test_fused_kernel_on_a_library_car(preset):
+    """Four roof sensors on a library sedan, a mixed pair of models: the kernel's passes prune
+    rays, the answer stays the brute force's (every ray cast)."""
+    from lidarplace import library
+
+    car = library.get("vehicle.lincoln.mkz_2017")
+    if not _fused_available(car):
+        pytest.skip("the fused blind-zone kernel needs the Mitsuba back end")
+    top = float(car.vertices[:, 2].max()) + 0.04
+    hx, hy = 0.25 * np.ptp(car.vertices[:, 0]), 0.3 * np.ptp(car.vertices[:, 1])
+    models = [get_lidar(preset), get_lidar(preset), get_lidar("carla-default"), get_lidar(preset)]
+    sensors = [SensorPose(md, Mount(sx * hx, sy * hy, top)) for md, (sx, sy) in zip(models, [(1, 1), (1, -1), (-1, 1), (-1, -1)])]
+    fused = blind_zone(caster_for(car), sensors, fused=True)
+    _agree(fused, _brute_force(car, sensors))
+    assert np.isfinite(fused.nearest_m).any()
+    every = sum(len(ground_rays(s)[0]) for s in sensors)
+    assert 0 < fused.rays_cast < every  # pruned
+
+
+def test_fused_kernel_bin_edges_exact():
+    """A sensor at the centre puts its rays on the bin edges (azimuths of whole degrees): the
+    rays next to an edge are binned in float64, so every bin equals the NumPy path's exactly."""
+    box = Vehicle.box(0.02, 0.02, 0.02, name="tiny")
+    if not _fused_available(box):
+        pytest.skip("the fused blind-zone kernel needs the Mitsuba back end")
+    sensors = [SensorPose(get_lidar("thesis"), Mount(0.0, 0.0, 1.5))]
+    for n_bins in (360, 72):
+        fused = blind_zone(caster_for(box), sensors, BlindZoneSpec(bin_deg=360 / n_bins), fused=True)
+        numpy_path = blind_zone(caster_for(box), sensors, BlindZoneSpec(bin_deg=360 / n_bins), fused=False)
+        assert np.array_equal(fused.nearest_m, numpy_path.nearest_m)
+        assert np.allclose(fused.nearest_m, _brute_force(box, sensors, n_bins), rtol=1e-12)
+
+
+def test_fused_needs_mitsuba():
+    with pytest.raises(ValueError):
+        blind_zone(None, [SensorPose(get_lidar("thesis"), Mount(0.0, 0.0, 1.5))], fused=True)

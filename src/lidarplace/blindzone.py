@@ -9,10 +9,17 @@ The blind area within R sums, over bins, the sector from the centre out to ``min
 (``R`` where nothing is seen): it includes the vehicle's footprint; ``area_outside_vehicle_m2``
 leaves the footprint (the plan-view convex hull) out.
 
-Only the nearest seen point of a bin matters, so rays are cast in rounds: first the rays landing
-within ``0.5 m`` of their bin's geometric nearest, then, for bins still without a seen point, the
-rest. The answer is exact (every ray nearer than a bin's answer was cast), and on a vehicle whose
-sensors see the ground near the car most rays are never cast.
+Only the nearest seen point of a bin matters, so rays are cast in passes, each cast only where it
+can still lower its bin's best (exact: every ray nearer than a bin's answer is cast). Two forms:
+
+* the fused Dr.Jit kernel (:mod:`lidarplace.raycast.ground`, Mitsuba back end): passes over every
+  16th, then 4th, then every channel; float32 in the kernel, the winning rays' distances and the
+  bins of rays next to a bin edge recomputed in float64 here (the occlusion tests are float32 in
+  both forms; the kernel's body test too, and rays whose float32 distances tie within about 1e-6
+  m may swap, as the tests allow);
+* float64 NumPy around ``caster.occluded`` (any back end, and the reference the kernel is tested
+  against): first the rays landing within ``0.5 m`` of their (sensor, bin)'s geometric nearest,
+  then ``3 m``, then the rest.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import numpy as np
 
 from .errors import InputError
 from .raycast import RayCaster, SensorPose, shadowed_rays
+from .raycast.ground import ground_channels
 
 ROUND_MARGINS = (0.5, 3.0, math.inf)
 """Metres beyond a bin's geometric nearest cast in each round (the last round casts the rest)."""
@@ -68,7 +76,7 @@ class BlindZone:
     radii: tuple[float, ...]
     """Radii of :attr:`area_m2`, metres."""
     rays_cast: int = 0
-    """Rays handed to the ray caster (after the rounds' pruning)."""
+    """Rays handed to the ray caster (after the passes' pruning)."""
 
     @property
     def bin_rad(self) -> float:
@@ -130,6 +138,19 @@ def hull_radius(vertices: np.ndarray | None, azimuth_deg: np.ndarray, hull: np.n
     return np.where(ok, t, 0.0).max(axis=1)
 
 
+def _turn(d: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """(m, 3) directions turned by ``rotation`` (3, 3), row by row (no BLAS: the same rounding for
+    any subset of rows, so the fused path's float64 finish equals this path's)."""
+    return d[:, 0:1] * rotation[:, 0] + d[:, 1:2] * rotation[:, 1] + d[:, 2:3] * rotation[:, 2]
+
+
+def _directions(sensor: SensorPose, index: np.ndarray) -> np.ndarray:
+    """(m, 3) float64 vehicle-frame directions of the pattern rays ``index`` of ``sensor``."""
+    d = sensor.model.directions()[index]
+    mount = sensor.mount
+    return _turn(d, mount.rotation()) if (not mount.is_upright or mount.yaw) else d
+
+
 def ground_rays(sensor: SensorPose) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The rays of one sensor that meet the ground within range.
 
@@ -141,21 +162,12 @@ def ground_rays(sensor: SensorPose) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     if z0 <= 0:
         return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 2))
     if mount.is_upright:  # channels reaching the ground within range form a contiguous block
-        el = np.deg2rad(model.elevation_angles())
-        reach = (el < 0) & (z0 / np.maximum(-np.sin(el), 1e-12) <= model.range)
-        channels = np.flatnonzero(reach)
-        n_az = model.n_azimuth
-        if len(channels) == 0:
-            return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 2))
-        c0, c1 = int(channels[0]), int(channels[-1]) + 1  # elevations are sorted: one block
-        index = np.arange(c0 * n_az, c1 * n_az)
-        d = model.directions()[c0 * n_az:c1 * n_az]
-        if mount.yaw:
-            d = d @ mount.rotation().T
+        first, count = ground_channels(model, mount.position[None, :])
+        c0, c1 = int(first[0]), int(first[0] + count[0])
+        index = np.arange(c0 * model.n_azimuth, c1 * model.n_azimuth)
     else:
-        d = model.directions() @ mount.rotation().T
-        index = np.flatnonzero(d[:, 2] < -1e-12)
-        d = d[index]
+        index = np.arange(model.n_rays)
+    d = _directions(sensor, index)
     t = z0 / np.maximum(-d[:, 2], 1e-12)
     keep = (d[:, 2] < -1e-12) & (t <= model.range)
     index, d, t = index[keep], d[keep], t[keep]
@@ -163,37 +175,86 @@ def ground_rays(sensor: SensorPose) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return index.astype(np.int64), d, t, point
 
 
+def _polar(point: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ground points (m, 2) -> distance from the centre (m,) metres and azimuth bin (m,) int64."""
+    rho = np.hypot(point[:, 0], point[:, 1])
+    phi = np.mod(np.arctan2(point[:, 1], point[:, 0]), 2 * math.pi)
+    return rho, np.minimum((phi / (2 * math.pi / n_bins)).astype(np.int64), n_bins - 1)
+
+
+def _ground_point(sensor: SensorPose, index: np.ndarray) -> np.ndarray:
+    """(m, 2) float64 ground points of the pattern rays ``index`` (all meeting the ground)."""
+    d = _directions(sensor, index)
+    t = sensor.mount.z / np.maximum(-d[:, 2], 1e-12)
+    return sensor.mount.position[None, :2] + t[:, None] * d[:, :2]
+
+
 def blind_zone(caster: RayCaster | None, sensors: Sequence[SensorPose], spec: BlindZoneSpec | None = None,
-               vertices: np.ndarray | None = None, hull: np.ndarray | None = None) -> BlindZone:
+               vertices: np.ndarray | None = None, hull: np.ndarray | None = None, fused: bool | None = None,
+               hull_m: np.ndarray | None = None) -> BlindZone:
     """The ground blind zone of ``sensors`` on the vehicle of ``caster`` (None: no vehicle at all).
 
     vertices : (n, 3) the vehicle's vertices, for its outline (``hull_m``), or hull : their
-    :func:`plan_hull` (computed once by the caller); neither: no outline.
+    :func:`plan_hull` (computed once by the caller), or hull_m : its :func:`hull_radius` per bin
+    (read-only; likewise); none: no outline. fused : the fused Dr.Jit
+    kernel (:mod:`lidarplace.raycast.ground`; needs the Mitsuba back end) or the NumPy rounds
+    around ``caster.occluded`` (the reference); None: the kernel where the back end has it.
     """
+    from .raycast import MitsubaCaster
+
     spec = spec or BlindZoneSpec()
-    n_bins = spec.n_bins
-    width = 2 * math.pi / n_bins
     sensors = list(sensors)
-    blocked = _body_shadows(sensors) if spec.occlude_bodies and len(sensors) > 1 else {}
+    if fused is None:
+        fused = isinstance(caster, MitsubaCaster)
+    if fused and not isinstance(caster, MitsubaCaster):
+        raise ValueError("the fused blind-zone kernel needs the Mitsuba back end")
+    occlude = spec.occlude_bodies and len(sensors) > 1
+    nearest, cast = (_nearest_fused if fused else _nearest_numpy)(caster, sensors, spec.n_bins, occlude)
+    az = (np.arange(spec.n_bins) + 0.5) * 360.0 / spec.n_bins
+    ranges = {max(float(x.model.range) for x in sensors)} if sensors else set()
+    radii = tuple(sorted(set(spec.radii) | ranges))
+    if hull_m is None:
+        hull_m = hull_radius(vertices, az, hull)
+        hull_m.setflags(write=False)
+    return BlindZone(az, nearest, hull_m, radii, cast)
+
+
+def _nearest_fused(caster, sensors: list[SensorPose], n_bins: int, occlude: bool) -> tuple[np.ndarray, int]:
+    """Per bin the nearest seen ground (float64) from the fused kernel's winning rays."""
+    from .raycast.ground import ground_group
+
+    best = np.full(n_bins, np.inf)
+    cast = 0
+    groups: dict = {}
+    for s, sensor in enumerate(sensors):
+        if sensor.mount.z > 0:  # a sensor at or below the ground sees none of it
+            groups.setdefault(sensor.model, []).append(s)
+    for model, members in groups.items():
+        out = ground_group(caster, sensors, members, n_bins, occlude)
+        cast += out.cast
+        rows, rays = out.rays(out.hand_back, model.n_azimuth)
+        for row in np.unique(rows):  # float64, as the NumPy path computes them
+            pick = rows == row
+            rho, bins = _polar(_ground_point(sensors[members[row]], rays[pick]), n_bins)
+            np.minimum.at(best, bins, rho)
+    return best, cast
+
+
+def _nearest_numpy(caster, sensors: list[SensorPose], n_bins: int, occlude: bool) -> tuple[np.ndarray, int]:
+    """Per bin the nearest seen ground: float64 NumPy geometry, ``caster.occluded`` in rounds."""
+    blocked = _body_shadows(sensors) if occlude else {}
     parts = []
     for s, sensor in enumerate(sensors):
         index, d, t, p = ground_rays(sensor)
         if s in blocked and len(index):
             keep = ~np.isin(index, blocked[s])
             index, d, t, p = index[keep], d[keep], t[keep], p[keep]
-        rho = np.hypot(p[:, 0], p[:, 1])
-        phi = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * math.pi)
-        bins = np.minimum((phi / width).astype(np.int64), n_bins - 1)
+        rho, bins = _polar(p, n_bins)
         parts.append((np.broadcast_to(sensor.mount.position, d.shape), d, t, rho, bins, bins + s * n_bins))
-    if parts:
-        o, d, t, rho, bins, groups = (np.concatenate([x[i] for x in parts]) for i in range(6))
-    else:
-        o, d, t, rho, bins, groups = np.zeros((0, 3)), np.zeros((0, 3)), *(np.zeros(0) for _ in range(2)), *(np.zeros(0, np.int64) for _ in range(2))
-    nearest, cast = _nearest_in_rounds(caster, o, d, t, rho, bins, groups, n_bins, n_bins * max(len(sensors), 1))
-    az = (np.arange(n_bins) + 0.5) * 360.0 / n_bins
-    ranges = {max(float(x.model.range) for x in sensors)} if sensors else set()
-    radii = tuple(sorted(set(spec.radii) | ranges))
-    return BlindZone(az, nearest, hull_radius(vertices, az, hull), radii, cast)
+    if not parts:
+        return np.full(n_bins, np.inf), 0
+    o, d, t, rho, bins, groups = (np.concatenate([x[i] for x in parts]) for i in range(6))
+    return _nearest_in_rounds(caster, o, d, t, rho, bins, groups, n_bins, n_bins * len(sensors))
 
 
 def _nearest_in_rounds(caster, o, d, t, rho, bins, groups, n_bins, n_groups) -> tuple[np.ndarray, int]:

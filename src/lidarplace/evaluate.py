@@ -210,7 +210,11 @@ class Evaluator:
 
         if "_hull" not in self.__dict__:
             self._hull = plan_hull(self.vehicle.vertices)  # the outline, once per vehicle
-        return blind_zone(self.caster, self.sensors(tuple(mounts)), spec, hull=self._hull)
+            self._hull_m = {}  # and its radius per bin count
+        bz = blind_zone(self.caster, self.sensors(tuple(mounts)), spec, hull=self._hull,
+                        hull_m=self._hull_m.get(spec.n_bins if spec else 360))
+        self._hull_m.setdefault(len(bz.hull_m), bz.hull_m)
+        return bz
 
     def targets(self, mounts: Sequence[Mount], spec=None):
         """Points on the standard targets around the vehicle (:mod:`lidarplace.targets`)."""
