@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from lidarplace.blindzone import blind_zone
 from lidarplace.evaluate import Evaluator
 from lidarplace.lidar import get_lidar
 from lidarplace.targets import TargetSpec
@@ -34,6 +35,8 @@ def _metrics(report) -> None:
         ev.check_mounts(mounts)
         full = median_time(lambda: ev.evaluate(mounts, check=False), repeat=7, warmup=2)
         blind = median_time(lambda: ev.blind_zone(mounts), repeat=7, warmup=2)
+        sensors = ev.sensors(tuple(mounts))
+        reference = median_time(lambda: blind_zone(ev.caster, sensors, fused=False), repeat=5, warmup=1)
         spec = TargetSpec(classes=("pedestrian",))
         targets = median_time(lambda: ev.targets(mounts, spec), repeat=5, warmup=1)
         tri = len(vehicle.faces)
@@ -41,8 +44,10 @@ def _metrics(report) -> None:
         report(f"{label}, 4 x {preset}: points on pedestrians (24 x 72)", targets * 1e3, "ms", 100.0)
         report(f"{label}, 4 x {preset}: full %LO evaluation, same placement", full * 1e3, "ms")
         report(f"{label}, 4 x {preset}: blind zone / full evaluation", blind / full, "x")
+        report(f"{label}, 4 x {preset}: blind zone, NumPy rounds path / fused kernel", reference / blind, "x")
         bz = ev.blind_zone(mounts)
-        report(f"{label}, 4 x {preset}: rays cast for the blind zone", bz.rays_cast, "rays")
+        same = np.array_equal(bz.nearest_m, blind_zone(ev.caster, sensors, fused=False).nearest_m)
+        report(f"{label}, 4 x {preset}: rays cast for the blind zone (same answer as NumPy: {same})", bz.rays_cast, "rays")
 
 
 def _budget(report) -> None:
@@ -64,11 +69,12 @@ def _budget(report) -> None:
     report(f"budget: {space.n} positions x 2 models, casting the candidates", time.perf_counter() - t0, "s")
     sep = separation_rows(space.n, 2, clique_cover(space))
     t1 = time.perf_counter()
-    answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=120.0))
+    answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=60.0))
     seconds = time.perf_counter() - t1
     cert = answer["certificate"]
-    report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {cert['gap']})",
-           seconds, "s", 60.0)
+    gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
+    report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {gap})",
+           seconds if cert["proved"] else float("inf"), "s", 60.0)
 
 
 def run(report) -> None:
