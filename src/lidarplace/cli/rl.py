@@ -222,7 +222,7 @@ def place(
     if refine:
         parse_budget(refine_budget, "--refine-budget")
     path = policy_path(policy)
-    agent = load_policy(policy, k=k, n_points=points)
+    agent = load_policy(policy, k=k, n_points=points, inference_only=True)  # NumPy actor: no torch import
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     with run_folder(out, command_line()) if out is not None else contextlib.nullcontext():
         data = _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budget, lidar, climb,

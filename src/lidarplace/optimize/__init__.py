@@ -18,25 +18,38 @@ Every answer is re-scored by a full evaluation (with the other sensors' bodies) 
 
 from __future__ import annotations
 
-from .base import Budget, MethodResult, Optimizer, drive
-from .bodyaware import BodyCache, joint_shadows
-from .cache import CoverageCache, cache_key
-from .cmaes import CMAConfig, CMAES
-from .genetic import GAConfig, GeneticAlgorithm
-from .greedy import Greedy, GreedyConfig
-from .methods import (
-    DEFAULT_EVALUATIONS, DEFAULT_MILP_SECONDS, METHODS, as_budget, body_cache, default_budget, finish,
-    full_evaluator, make_optimizer, method_config, optimize, submodular,
-)
-from .milp import MILP, MILPConfig
-from .random_search import RandomConfig, RandomSearch
-from .run import RunConfig, run_optimize
-from .space import SearchSpace, SpaceConfig
+# Names are loaded on first use (PEP 562): `lidarplace place` needs only the search space, and the
+# methods pull in scipy.sparse and the MILP (a few hundred ms of its start-up).
+_LAZY = {
+    "base": ("Budget", "MethodResult", "Optimizer", "drive"),
+    "bodyaware": ("BodyCache", "joint_shadows"),
+    "cache": ("CoverageCache", "cache_key"),
+    "cmaes": ("CMAConfig", "CMAES"),
+    "genetic": ("GAConfig", "GeneticAlgorithm"),
+    "greedy": ("Greedy", "GreedyConfig"),
+    "methods": ("DEFAULT_EVALUATIONS", "DEFAULT_MILP_SECONDS", "METHODS", "as_budget", "body_cache", "default_budget",
+                "finish", "full_evaluator", "make_optimizer", "method_config", "optimize", "submodular"),
+    "milp": ("MILP", "MILPConfig"),
+    "random_search": ("RandomConfig", "RandomSearch"),
+    "run": ("RunConfig", "run_optimize"),
+    "space": ("SearchSpace", "SpaceConfig"),
+}
+_MODULE_OF = {name: module for module, names in _LAZY.items() for name in names}
 
-__all__ = [
-    "BodyCache", "Budget", "CMAConfig", "CMAES", "CoverageCache", "DEFAULT_EVALUATIONS", "DEFAULT_MILP_SECONDS",
-    "GAConfig", "GeneticAlgorithm", "Greedy", "GreedyConfig", "METHODS", "MILP", "MILPConfig", "MethodResult",
-    "Optimizer", "RandomConfig", "RandomSearch", "RunConfig", "SearchSpace", "SpaceConfig", "as_budget",
-    "body_cache", "cache_key", "default_budget", "drive", "finish", "full_evaluator", "joint_shadows",
-    "make_optimizer", "method_config", "optimize", "run_optimize", "submodular",
-]
+
+def __getattr__(name: str):
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # once: later look-ups are plain attribute reads
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_MODULE_OF})
+
+
+__all__ = sorted(_MODULE_OF, key=str.casefold)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..lidar import Mount, rotation_matrix
-from .nearest import GridNearest
+from .nearest import AMBIGUOUS, GridNearest, brute_nearest, closest_pair, within_radius
 
 TOP_REGIONS = ("roof", "bonnet", "boot")
 """Regions that face up: their top view is a chart of the surface."""
@@ -45,13 +45,16 @@ class CoordinatesMixin:
     def chart(self) -> str:
         """``xy`` (top view) or ``xyz``: the spatial coordinates of the continuous parametrisation."""
         if self.config.placement == "surface" and self.config.regions is not None and set(self.config.regions) <= set(TOP_REGIONS):
-            from scipy.spatial import cKDTree
-
             xy = np.unique(np.round(self.site_points, 9), axis=0)[:, :2]
             if len(xy) < 2:
                 return "xy"
-            d, _ = cKDTree(xy).query(xy, k=2)
-            if d[:, 1].min() > self.config.spacing / 4:
+            limit = self.config.spacing / 4
+            closest = closest_pair(xy, limit + 2 * AMBIGUOUS, stop_below=limit - AMBIGUOUS)
+            if abs(closest - limit) <= AMBIGUOUS:  # on the edge: the k-d tree's distances decide, as always
+                from scipy.spatial import cKDTree
+
+                closest = cKDTree(xy).query(xy, k=2)[0][:, 1].min()
+            if closest > limit:
                 return "xy"
         return "xyz"
 
@@ -66,15 +69,20 @@ class CoordinatesMixin:
         return len(self.chart) + len(self.free_angles)
 
     @cached_property
-    def _joint(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, object]:
-        """Joint coordinates (n, d) of the elements, their bounds lo/hi (d,), and a KD-tree."""
-        from scipy.spatial import cKDTree
-
+    def _joint_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint coordinates (n, d) of the elements and their bounds lo/hi (d,)."""
         spatial = self.site_points[:, : len(self.chart)]
         scale = self.config.spacing / self.config.angle_step
         angles = self.element_orientation[:, list(self.free_angles)] * scale
         joint = np.concatenate([spatial, angles], axis=1)
-        lo, hi = joint.min(axis=0), joint.max(axis=0)
+        return joint, joint.min(axis=0), joint.max(axis=0)
+
+    @cached_property
+    def _joint(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, object]:
+        """Joint coordinates (n, d) of the elements, their bounds lo/hi (d,), and a KD-tree."""
+        from scipy.spatial import cKDTree
+
+        joint, lo, hi = self._joint_points
         return joint, lo, hi, cKDTree(joint)
 
     def to_indices(self, u: np.ndarray) -> np.ndarray:
@@ -83,7 +91,7 @@ class CoordinatesMixin:
 
     def _from_unit(self, u: np.ndarray) -> np.ndarray:
         """u : (..., param_dims) in [-1, 1] (clipped) -> the same points in joint coordinates."""
-        joint, lo, hi, _ = self._joint
+        joint, lo, hi = self._joint_points
         u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
         if u.shape[-1] != joint.shape[1]:
             raise InputError(f"continuous coordinates: {u.shape[-1]} per sensor given, {joint.shape[1]} expected")
@@ -102,7 +110,7 @@ class CoordinatesMixin:
     @cached_property
     def _unit_of_element(self) -> np.ndarray:
         """(n, d) float64, read-only: every element's coordinates in [-1, 1] (0 along a flat axis)."""
-        joint, lo, hi, _ = self._joint
+        joint, lo, hi = self._joint_points
         span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
         u = np.where(hi - lo > 1e-12, 2.0 * (joint - lo) / span - 1.0, 0.0)
         u.flags.writeable = False
@@ -134,7 +142,10 @@ class CoordinatesMixin:
             # The spatial part over the given box instead, unclipped to the elements' own bounds.
             b_lo, b_hi = np.asarray(bounds, dtype=np.float64)
             points[:, : len(spatial_dims)] = (b_lo + (a[:, :3] + 1.0) / 2.0 * (b_hi - b_lo))[:, spatial_dims]
-        indices = self._nearest(points)
+        # A few sensors: every element looked at, no tree built (the grid's answer; None on a near tie).
+        indices = brute_nearest(self._joint_points[0], points)
+        if indices is None:
+            indices = self._nearest(points)
         return self.climb(indices, climb) if climb > 0 and self.chart == "xy" else indices
 
     @cached_property
@@ -153,15 +164,27 @@ class CoordinatesMixin:
         geometry, no evaluation: part of snapping an action, not an optimizer.
         """
         out = np.asarray(indices, dtype=np.int64).copy()
-        pts, orient = self.site_points, self.element_orientation
         for j, e in enumerate(out):
-            near = np.asarray(self._plan_tree.query_ball_point(pts[e, :2], radius), dtype=np.int64)
-            near = near[np.all(orient[near] == orient[e], axis=1)]
-            top = pts[near, 2].max()
-            if top > pts[e, 2] + step:
-                high = near[pts[near, 2] >= top - CLIMB_TIE]
-                out[j] = high[np.argmin(np.linalg.norm(pts[high, :2] - pts[e, :2], axis=1))]
+            # The neighbours without a tree first; the tree's (in its order) when the radius or a tie is close.
+            near = within_radius(self.site_points[:, :2], self.site_points[e, :2], radius)
+            moved = None if near is None else self._climb_one(e, near, step, exact_tie=False)
+            out[j] = moved if moved is not None else self._climb_one(
+                e, np.asarray(self._plan_tree.query_ball_point(self.site_points[e, :2], radius), dtype=np.int64), step)
         return out
+
+    def _climb_one(self, e: int, near: np.ndarray, step: float, exact_tie: bool = True) -> int | None:
+        """Element ``e`` moved onto the top of a step among its neighbours ``near`` (or ``e``); None when
+        not ``exact_tie`` and two tops are within AMBIGUOUS of equally near (the order of ``near`` decides)."""
+        pts, orient = self.site_points, self.element_orientation
+        near = near[np.all(orient[near] == orient[e], axis=1)]
+        top = pts[near, 2].max()
+        if top <= pts[e, 2] + step:
+            return int(e)
+        high = near[pts[near, 2] >= top - CLIMB_TIE]
+        distance = np.linalg.norm(pts[high, :2] - pts[e, :2], axis=1)
+        if not exact_tie and len(high) > 1 and np.diff(np.partition(distance, 1)[:2])[0] <= AMBIGUOUS:
+            return None
+        return int(high[np.argmin(distance)])
 
     def mounts_from_action(self, action: np.ndarray, snap: str = "candidate", bounds: np.ndarray | None = None,
                            climb: float = 0.0) -> list[Mount]:

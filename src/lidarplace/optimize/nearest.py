@@ -89,4 +89,63 @@ class GridNearest:
         return out
 
 
-__all__ = ["GridNearest", "MAX_CANDIDATES", "MAX_CELLS"]
+# --- without a k-d tree: small look-ups, exact, or None where the tree must decide -----------------
+# `lidarplace place` snaps 4 sensors once: building a k-d tree (and importing scipy.spatial, about a
+# fifth of its start-up) costs far more than looking at every element. Each helper returns None when
+# two distances lie within AMBIGUOUS of each other or of a threshold, so that the caller asks the k-d
+# tree and the answer, ties and all, stays the tree's.
+
+AMBIGUOUS = 1e-9
+"""Distances this close (same units as the points) to each other or to a threshold are left to the k-d tree."""
+BRUTE_FORCE_PAIRS = 4_000_000
+"""Largest (queries x elements) a brute-force nearest look-up takes on."""
+
+
+def brute_nearest(points: np.ndarray, queries: np.ndarray) -> np.ndarray | None:
+    """points : (n, d) elements; queries : (m, d) -> (m,) int64, the nearest element of each; None when
+    the batch is too large or some query has a runner-up within AMBIGUOUS of its nearest."""
+    points, queries = np.asarray(points, dtype=np.float64), np.asarray(queries, dtype=np.float64)
+    if len(points) < 2 or len(queries) * len(points) > BRUTE_FORCE_PAIRS:
+        return None
+    squared = None
+    for a in range(points.shape[1]):  # the grid's arithmetic, coordinate by coordinate
+        diff = points[None, :, a] - queries[:, a, None]
+        squared = diff * diff if squared is None else squared + diff * diff
+    two = np.sqrt(np.partition(squared, 1, axis=1)[:, :2])
+    if np.any(two[:, 1] - two[:, 0] <= AMBIGUOUS):
+        return None
+    return squared.argmin(axis=1).astype(np.int64)
+
+
+def closest_pair(points: np.ndarray, limit: float, stop_below: float = -np.inf) -> float:
+    """points : (n, d) -> the smallest distance between two rows when it is at most ``limit``, else inf
+    (``stop_below``: or any distance below it, as soon as one is found).
+
+    Sorted along the first axis, each row is compared with the next ones while they are within
+    ``limit`` along it: O(n * rows per ``limit``-wide slab), with no tree.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    pts = pts[np.lexsort(pts.T[::-1])]
+    best = np.inf
+    for shift in range(1, len(pts)):
+        gap = pts[shift:] - pts[:-shift]
+        close = gap[:, 0] <= limit
+        if not close.any():
+            break
+        distance = np.sqrt(np.sum(gap[close] ** 2, axis=1))
+        best = min(best, float(distance.min()))
+        if best < stop_below:
+            break
+    return best if best <= limit else np.inf
+
+
+def within_radius(points: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray | None:
+    """(n, d) points -> int64 indices (ascending) of those within ``radius`` of ``centre``; None when
+    some point lies within AMBIGUOUS of the radius."""
+    distance = np.sqrt(np.sum((np.asarray(points, dtype=np.float64) - centre) ** 2, axis=1))
+    if np.any(np.abs(distance - radius) <= AMBIGUOUS):
+        return None
+    return np.flatnonzero(distance <= radius).astype(np.int64)
+
+
+__all__ = ["AMBIGUOUS", "GridNearest", "MAX_CANDIDATES", "MAX_CELLS", "brute_nearest", "closest_pair", "within_radius"]

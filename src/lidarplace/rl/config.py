@@ -21,7 +21,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from ..errors import InputError
-from .networks import ACTORS, BOUNDS, CRITIC_OUTPUTS, FRAMES, NETWORKS
+from .kinds import ACTORS, BOUNDS, CRITIC_OUTPUTS, FRAMES, NETWORKS
 
 EXPLORES = ("policy", "random")
 """How the agent acts while learning: its policy plus noise, or uniform random actions."""
@@ -287,6 +287,14 @@ class DDPGConfig:
 
     def replace(self, **changes) -> "DDPGConfig":
         return DDPGConfig.from_dict({**self.to_dict(), **changes})
+
+
+def check_compatible(config: DDPGConfig, k: int | None, n_points: int | None, where: str = "policy") -> None:
+    """Raise InputError naming the mismatch when a policy is asked for another k or point count."""
+    if k is not None and int(k) != config.k:
+        raise InputError(f"{where}: policy places k = {config.k} sensors, not k = {k}")
+    if n_points is not None and int(n_points) != config.n_points:
+        raise InputError(f"{where}: policy reads {config.n_points} surface points, not {n_points}")
 
 
 ORIGINAL = dict(

@@ -28,7 +28,8 @@ import torch.nn.functional as F
 from ..errors import InputError
 from ..runio import atomic_path
 from .buffer import ReplayBuffer
-from .config import DDPGConfig
+from .config import DDPGConfig, check_compatible  # noqa: F401  (check_compatible re-exported)
+from .inference import actor_weights, observation_batch, write_actor
 from .networks import build_networks, invert_gradients
 from .noise import make_noise
 
@@ -148,14 +149,7 @@ class DDPG:
 
     def predict(self, obs) -> np.ndarray:
         """The deterministic action mu(s): obs (n, 3) -> (k, 3), or (b, n, 3) -> (b, k, 3), float32 in [-1, 1]."""
-        x = np.asarray(obs, dtype=np.float32)
-        single = x.ndim == 2
-        if single:
-            x = x[None]
-        if x.ndim != 3 or x.shape[2] != 3:
-            raise InputError(f"observation must be (n, 3) points, got shape {np.shape(obs)}")
-        if self.config.network == "dense" and x.shape[1] != self.config.n_points:
-            raise InputError(f"this dense policy reads exactly {self.config.n_points} points, got {x.shape[1]}")
+        x, single = observation_batch(obs, self.config)
         with torch.inference_mode():
             a = self.nets.act(torch.from_numpy(x)).numpy()
         return a[0] if single else a
@@ -300,12 +294,15 @@ class DDPG:
         return state
 
     def save(self, path: str | Path, training: bool = True) -> Path:
-        """Write the agent atomically: the policy, and (``training``) everything needed to resume."""
+        """Write the agent atomically: the policy, and (``training``) everything needed to resume;
+        without ``training`` also the actor's NumPy copy beside it (:mod:`.inference`)."""
         path = Path(path)
         if self._env is not None:
             self._env_rng_state = self._env_rng_state or _rng_state(self._env.np_random)
         with atomic_path(path) as tmp:
             torch.save(self.state_dict(training), tmp)
+        if not training:  # a policy: also its actor for inference without torch (lidarplace place)
+            write_actor(path, actor_weights(self.nets), self.config, self.meta, self.steps)
         return path
 
     def load_training_weights(self, state: dict) -> None:
@@ -387,11 +384,3 @@ def critic_loss_fn(name: str):
     if name == "logcosh":
         return lambda q, y: torch.mean((q - y) + F.softplus(-2.0 * (q - y)) - math.log(2.0))
     return F.mse_loss
-
-
-def check_compatible(config: DDPGConfig, k: int | None, n_points: int | None, where: str = "policy") -> None:
-    """Raise InputError naming the mismatch when a policy is asked for another k or point count."""
-    if k is not None and int(k) != config.k:
-        raise InputError(f"{where}: policy places k = {config.k} sensors, not k = {k}")
-    if n_points is not None and int(n_points) != config.n_points:
-        raise InputError(f"{where}: policy reads {config.n_points} surface points, not {n_points}")

@@ -39,12 +39,35 @@ def policy_path(spec: str | Path) -> Path:
     return path
 
 
-def load_policy(spec: str | Path, k: int | None = None, n_points: int | None = None):
+def load_policy(spec: str | Path, k: int | None = None, n_points: int | None = None, inference_only: bool = False):
     """A trained agent from ``default``, a run directory or a policy file, refusing one made for
-    another k or point count (InputError naming the mismatch)."""
+    another k or point count (InputError naming the mismatch).
+
+    inference_only : the actor's NumPy copy beside the file when there is one that belongs to it
+        (:class:`~.inference.NumpyActor`: ``config``, ``meta``, ``steps``, ``predict``; no torch
+        import, which is most of `lidarplace place`'s start-up), else the torch agent as without it.
+    """
+    path = policy_path(spec)
+    if inference_only:
+        from .inference import load_actor
+
+        actor = load_actor(path, k=k, n_points=n_points)
+        if actor is not None:
+            return actor
     from .ddpg import DDPG
 
-    return DDPG.load(policy_path(spec), k=k, n_points=n_points)
+    return DDPG.load(path, k=k, n_points=n_points)
+
+
+def write_actor_copy(spec: str | Path) -> Path:
+    """(Re)write the NumPy copy of a saved policy's actor beside it, from the torch file, which is
+    left as it is (policies saved before the copy existed; the shipped default). Returns its path."""
+    from .ddpg import DDPG
+    from .inference import actor_weights, write_actor
+
+    path = policy_path(spec)
+    agent = DDPG.load(path)
+    return write_actor(path, actor_weights(agent.nets), agent.config, agent.meta, agent.steps)
 
 
 def policy_env(agent, vehicle: Vehicle, lidar: str | None = None, climb: float | None = None):
@@ -87,4 +110,4 @@ def place(agent, vehicle: Vehicle, seed: int = 0, lidar: str | None = None, env=
             "inference_seconds": t1 - t0, "mapping_seconds": t2 - t1, "env": env}
 
 
-__all__ = ["DEFAULT_POLICY", "default_policy_path", "load_policy", "place", "policy_env", "policy_path"]
+__all__ = ["DEFAULT_POLICY", "default_policy_path", "load_policy", "place", "policy_env", "policy_path", "write_actor_copy"]
