@@ -146,3 +146,19 @@ def test_place_command_imports_neither_torch_nor_scipy_spatial(tmp_path):
     placed = json.loads(out[: out.index("LOADED")])
     assert len(placed["mounts"]) == 4 and 0 < placed["score"] <= 1
     assert out.strip().endswith("LOADED []")
+
+
+def test_a_training_run_writes_the_copy_and_place_uses_it(tmp_path, capsys):
+    from lidarplace.cli import main
+
+    out = tmp_path / "run"
+    tiny = ["--points", "32", "--set", "learning_starts=4", "--set", "batch_size=4", "--set", "buffer_size=64",
+            "--set", "point_widths=8,16", "--set", "actor_hidden=16,16", "--set", "critic_hidden=16,16",
+            "--checkpoint-every", "6", "--eval-every", "6", "--no-progress"]
+    assert main(["train", "--vehicles", "box", "--holdout", "0", "--k", "2", "--steps", "6", "--out", str(out), *tiny]) == 0
+    assert isinstance(load_actor(out / "policy.pt"), NumpyActor)
+    capsys.readouterr()
+    assert main(["place", "--policy", str(out), "--vehicle", "box", "--k", "2", "--json"]) == 0
+    by_cli = json.loads(capsys.readouterr().out)
+    by_torch = place(DDPG.load(out / "policy.pt"), vehicle_of("box"), seed=0)
+    assert by_cli["mounts"] == [m.to_dict() for m in by_torch["mounts"]] and by_cli["score"] == by_torch["score"]

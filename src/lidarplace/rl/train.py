@@ -5,7 +5,8 @@ A run directory holds::
     config.json      what was asked (written first, checked on resume)
     checkpoint.pt    everything needed to resume (atomic; every ``checkpoint_every`` steps)
     policy.pt        the trained policy alone (small: what ``lidarplace place`` loads)
-    best.pt          the best-scoring greedy policy of the scorings (``--keep best``)
+    policy.npz       its actor's weights in NumPy, tied to policy.pt by SHA-256 (``place`` runs it without torch)
+    best.pt          the best-scoring greedy policy of the scorings (``--keep best``; best.npz beside it)
     tensorboard/     TensorBoard event files (reward, losses, noise scale, speed)
     curve.png        the training curve (drawn by the command, lidarplace.report); its data is in result.json under ``curve``
     q_grid.npz       the critic's Q and the true %LO_k over a grid of positions (Fig. 4.2)
