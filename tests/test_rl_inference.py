@@ -114,6 +114,8 @@ def test_checkpoints_get_no_copy_policies_do(tmp_path):
     agent.save(tmp_path / "policy.pt", training=False)
     header = json.loads(str(np.load(actor_path(tmp_path / "policy.pt"))["header"]))
     assert header["format"] == "lidarplace-actor" and header["steps"] == agent.steps
+    agent.save(tmp_path / "odd.npz", training=False)  # a torch file named .npz is not overwritten by its copy
+    assert isinstance(load_policy(tmp_path / "odd.npz", inference_only=True), DDPG)
 
 
 def test_shipped_default_has_its_copy_and_places_the_same(tmp_path):

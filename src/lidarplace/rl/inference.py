@@ -63,9 +63,12 @@ def actor_weights(nets) -> dict[str, np.ndarray]:
 
 
 def write_actor(policy_file: str | Path, weights: dict[str, np.ndarray], config: DDPGConfig, meta: dict,
-                steps: int) -> Path:
-    """Write the NumPy copy beside ``policy_file`` (already written), atomically."""
+                steps: int) -> Path | None:
+    """Write the NumPy copy beside ``policy_file`` (already written), atomically; None when the
+    policy file itself is named ``*.npz`` (the copy would replace it)."""
     path = actor_path(policy_file)
+    if path == Path(policy_file):
+        return None
     header = {"format": FORMAT, "version": FORMAT_VERSION, "source_sha256": file_digest(policy_file),
               "config": config.to_dict(), "meta": meta, "steps": int(steps)}
     with atomic_path(path) as tmp:
