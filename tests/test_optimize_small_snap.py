@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
-from lidarplace.optimize.coords import CLIMB_STEP, CLIMB_TIE
+from lidarplace.optimize.coords import CLIMB_STEP, CLIMB_TIE, EXHAUSTIVE_SNAPS
 from lidarplace.optimize.nearest import brute_nearest, closest_pair, within_radius
 from lidarplace.optimize.space import SearchSpace, SpaceConfig
 
@@ -41,10 +41,11 @@ def test_within_radius_is_the_trees_ball():
     rng = np.random.default_rng(4)
     pts = rng.uniform(-1, 1, (500, 2))
     for centre in pts[:10]:
-        got = within_radius(pts, centre, 0.3)
-        assert got.tolist() == sorted(cKDTree(pts).query_ball_point(centre, 0.3))
+        sure, edge = within_radius(pts, centre, 0.3)
+        assert sure.tolist() == sorted(cKDTree(pts).query_ball_point(centre, 0.3)) and len(edge) == 0
     on_edge = np.array([[0.0, 0.0], [0.3, 0.0], [0.1, 0.1]])
-    assert within_radius(on_edge, on_edge[0], 0.3) is None  # a point at the radius: the tree decides
+    sure, edge = within_radius(on_edge, on_edge[0], 0.3)  # a point at the radius: a tree may count it either way
+    assert sure.tolist() == [0, 2] and edge.tolist() == [1]
 
 
 def _reference_indices(space: SearchSpace, action: np.ndarray, climb: float) -> np.ndarray:
@@ -82,12 +83,18 @@ def test_space_snaps_few_sensors_as_the_tree_does(vehicle, step_vehicle):
     assert space.chart == _reference_chart(space)
     rng = np.random.default_rng(7)
     actions = rng.uniform(-1.2, 1.2, (60, 4, 3))  # some beyond the bounds: clipped onto the edges
-    moved = 0
+    moved = treeless = 0
     for a in actions:
         for climb in (0.0, 0.2):
-            got = space.indices_from_action(a, climb=climb)
-            np.testing.assert_array_equal(got, _reference_indices(space, a, climb))
+            reference = _reference_indices(space, a, climb)
+            for key in ("_exhaustive_snaps", "_grid_nearest", "_joint", "_plan_tree"):
+                space.__dict__.pop(key, None)  # as new: the first snaps look at every element, no tree built
+            np.testing.assert_array_equal(space.indices_from_action(a, climb=climb), reference)
+            treeless += "_grid_nearest" not in space.__dict__ and "_plan_tree" not in space.__dict__
+            space.__dict__["_exhaustive_snaps"] = EXHAUSTIVE_SNAPS  # later snaps: the grid and the trees
+            np.testing.assert_array_equal(space.indices_from_action(a, climb=climb), reference)
         moved += int(np.any(space.indices_from_action(a, climb=0.2) != space.indices_from_action(a)))
+    assert treeless > 1.5 * len(actions)  # most snaps were answered without a tree (near ties go to it)
     if vehicle in ("step", "vehicle.ford.ambulance"):
         assert moved > 0  # the climbing branch was exercised
 

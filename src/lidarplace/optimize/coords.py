@@ -27,6 +27,10 @@ CLIMB_STEP = 0.05
 """Metres: a rise within the climb radius counts as a step to climb when it is higher than this."""
 CLIMB_TIE = 0.02
 """Metres: elements this close to the top of a step count as on top (the nearest of them is taken)."""
+EXHAUSTIVE_SNAPS = 2
+"""Actions a search space snaps by looking at every element before it builds its k-d trees: a one-off
+placement (`lidarplace place`) builds none and never imports scipy.spatial; a training run's
+thousands of snaps use the trees after these (the same answers either way)."""
 
 
 def support_lift(normals: np.ndarray, axes: np.ndarray, radius: float, half_height: float) -> np.ndarray:
@@ -142,11 +146,20 @@ class CoordinatesMixin:
             # The spatial part over the given box instead, unclipped to the elements' own bounds.
             b_lo, b_hi = np.asarray(bounds, dtype=np.float64)
             points[:, : len(spatial_dims)] = (b_lo + (a[:, :3] + 1.0) / 2.0 * (b_hi - b_lo))[:, spatial_dims]
-        # A few sensors: every element looked at, no tree built (the grid's answer; None on a near tie).
-        indices = brute_nearest(self._joint_points[0], points)
+        exhaustive = self._exhaustive_snap()
+        # Early snaps look at every element (the grid's answer; None on a near tie, left to the grid).
+        indices = brute_nearest(self._joint_points[0], points) if exhaustive else None
         if indices is None:
             indices = self._nearest(points)
-        return self.climb(indices, climb) if climb > 0 and self.chart == "xy" else indices
+        return self.climb(indices, climb, exhaustive=exhaustive) if climb > 0 and self.chart == "xy" else indices
+
+    def _exhaustive_snap(self) -> bool:
+        """Whether this snap looks at every element: the first EXHAUSTIVE_SNAPS, before any tree exists."""
+        done = self.__dict__.get("_exhaustive_snaps", 0)
+        if done >= EXHAUSTIVE_SNAPS or "_grid_nearest" in self.__dict__:
+            return False
+        self.__dict__["_exhaustive_snaps"] = done + 1
+        return True
 
     @cached_property
     def _plan_tree(self):
@@ -154,7 +167,7 @@ class CoordinatesMixin:
 
         return cKDTree(self.site_points[:, :2])
 
-    def climb(self, indices: np.ndarray, radius: float, step: float = CLIMB_STEP) -> np.ndarray:
+    def climb(self, indices: np.ndarray, radius: float, step: float = CLIMB_STEP, exhaustive: bool = False) -> np.ndarray:
         """(k,) elements -> (k,) elements, each moved up a step it stands at the foot of.
 
         Where the surface within ``radius`` (metres, plan view) of an element's surface point rises
@@ -162,15 +175,26 @@ class CoordinatesMixin:
         element within ``CLIMB_TIE`` of the highest point there, same orientation). A sensor just off
         the edge of a higher roof has that roof in its view; on it, it sees past the edge. Pure
         geometry, no evaluation: part of snapping an action, not an optimizer.
+        exhaustive : find the neighbours by looking at every element, not by the plan-view k-d tree
+        (the same answer; for a one-off snap, where building the tree would cost more).
         """
         out = np.asarray(indices, dtype=np.int64).copy()
+        exhaustive = exhaustive and "_plan_tree" not in self.__dict__
         for j, e in enumerate(out):
-            # The neighbours without a tree first; the tree's (in its order) when the radius or a tie is close.
-            near = within_radius(self.site_points[:, :2], self.site_points[e, :2], radius)
-            moved = None if near is None else self._climb_one(e, near, step, exact_tie=False)
+            moved = self._climb_exhaustive(e, radius, step) if exhaustive else None
             out[j] = moved if moved is not None else self._climb_one(
                 e, np.asarray(self._plan_tree.query_ball_point(self.site_points[e, :2], radius), dtype=np.int64), step)
         return out
+
+    def _climb_exhaustive(self, e: int, radius: float, step: float) -> int | None:
+        """:meth:`_climb_one` on the neighbours found without a tree, or None where the tree's answer
+        could differ: a near tie (its order decides), or neighbours on the radius (it may count them
+        either way) that change the answer."""
+        sure, edge = within_radius(self.site_points[:, :2], self.site_points[e, :2], radius)
+        moved = self._climb_one(e, sure, step, exact_tie=False)
+        if len(edge) and moved is not None and self._climb_one(e, np.union1d(sure, edge), step, exact_tie=False) != moved:
+            return None
+        return moved
 
     def _climb_one(self, e: int, near: np.ndarray, step: float, exact_tie: bool = True) -> int | None:
         """Element ``e`` moved onto the top of a step among its neighbours ``near`` (or ``e``); None when

@@ -139,13 +139,11 @@ def closest_pair(points: np.ndarray, limit: float, stop_below: float = -np.inf) 
     return best if best <= limit else np.inf
 
 
-def within_radius(points: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray | None:
-    """(n, d) points -> int64 indices (ascending) of those within ``radius`` of ``centre``; None when
-    some point lies within AMBIGUOUS of the radius."""
+def within_radius(points: np.ndarray, centre: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(n, d) points -> (int64 indices of those surely within ``radius`` of ``centre``, of those within
+    AMBIGUOUS of the radius, which a k-d tree may count either way), each ascending."""
     distance = np.sqrt(np.sum((np.asarray(points, dtype=np.float64) - centre) ** 2, axis=1))
-    if np.any(np.abs(distance - radius) <= AMBIGUOUS):
-        return None
-    return np.flatnonzero(distance <= radius).astype(np.int64)
-
+    edge = np.abs(distance - radius) <= AMBIGUOUS
+    return np.flatnonzero((distance <= radius) & ~edge).astype(np.int64), np.flatnonzero(edge).astype(np.int64)
 
 __all__ = ["AMBIGUOUS", "GridNearest", "MAX_CANDIDATES", "MAX_CELLS", "brute_nearest", "closest_pair", "within_radius"]
