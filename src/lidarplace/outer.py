@@ -239,77 +239,84 @@ def _find_outer(vehicle: Vehicle, geometry) -> tuple[np.ndarray, np.ndarray]:
     n_faces = len(vehicle.faces)
     if n_faces == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
-    caster = _caster_cached(_ByKey(vehicle))
-    lo, hi = vehicle.bounds
-    centre = (lo + hi) / 2
-    diag = float(np.linalg.norm(hi - lo))
-    radius = viewer_radius(vehicle)
-    eps = 1e-5 * max(diag, 1e-3)
-
-    points, face_of = _face_samples(vehicle, areas, diag)
-    points32 = points.astype(np.float32)
-    rel = points - centre
-    c = np.einsum("ij,ij->i", rel, rel) - radius * radius
-    seen = np.zeros(n_faces, dtype=bool)
-    sign = np.ones(n_faces)
-
-    def cast(idx: np.ndarray, d: np.ndarray) -> None:
-        """Rays from samples ``idx`` along unit ``d`` (len(idx), 3) float32; mark the faces whose rays
-        get out. The whole vehicle lies inside the viewer sphere, so no t_max is needed."""
-        free = ~caster.occluded(points32[idx] + np.float32(eps) * d, d, np.inf)
-        hit_faces, d = face_of[idx[free]], d[free]
-        new = ~seen[hit_faces]
-        hit_faces, d = hit_faces[new], d[new]
-        dots = np.einsum("ij,ij->i", normals[hit_faces], d)
-        sign[hit_faces] = np.where(dots < 0.0, -1.0, 1.0)
-        seen[hit_faces] = True
-
-    def exit_above_ground(idx: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """(len(idx), k) bool: whether the viewer (where each ray meets the viewer sphere) is above
-        the ground. d : (len(idx), k, 3) or (k, 3) directions."""
-        b = np.einsum("ij,ikj->ik", rel32[idx], d.astype(np.float32)) if d.ndim == 3 else rel32[idx] @ d.T.astype(np.float32)
-        t_exit = -b + np.sqrt(np.maximum(b * b - c32[idx, None], np.float32(0.0)))
-        dz = (d[..., 2] if d.ndim == 3 else d[None, :, 2]).astype(np.float32)
-        return points32[idx, 2, None] + t_exit * dz >= 0.0
-
-    # float32 (a micrometre at 10 m): whether a viewer sits above the ground needs no more, and
-    # these (samples x directions) arrays are the largest of the search
-    rel32, c32 = rel.astype(np.float32), c.astype(np.float32)
-    grounded = bool((points[:, 2] >= 0.0).all())
-
-    def above_ground(idx: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """exit_above_ground, computed only for rays that go down: one from a point at or above
-        the ground along dz >= 0 leaves the sphere above it (half the work of a large mesh)."""
-        if not grounded:
-            return exit_above_ground(idx, d)
-        if d.ndim == 3:
-            out = np.ones(d.shape[:2], dtype=bool)
-            rows = np.flatnonzero((d[..., 2] < 0.0).any(axis=1))
-            out[rows] = exit_above_ground(idx[rows], d[rows])
-            return out
-        out = np.ones((len(idx), len(d)), dtype=bool)
-        down = np.flatnonzero(d[:, 2] < 0.0)
-        out[:, down] = exit_above_ground(idx, d[down])
-        return out
-
+    search = _ExitSearch(vehicle, normals, areas)
     # First each sample's own normal, both ways: most outer faces get out at once.
-    active = np.arange(len(points))
+    active = np.arange(len(search.points))
     for way in (1.0, -1.0):
-        active = active[~seen[face_of[active]]]
-        d = normals[face_of[active]] * way
-        ok = above_ground(active, d[:, None, :])[:, 0]
-        cast(active[ok], d[ok].astype(np.float32))
+        active = active[~search.seen[search.face_of[active]]]
+        d = normals[search.face_of[active]] * way
+        ok = search.above_ground(active, d[:, None, :])[:, 0]
+        search.cast(active[ok], d[ok].astype(np.float32))
     # Then the sphere, a few directions at a time (fewer, larger ray batches).
     sphere = _sphere_directions(N_DIRECTIONS)
     for group in np.array_split(sphere, max(1, N_DIRECTIONS // DIRECTION_GROUP)):
-        active = active[~seen[face_of[active]]]
+        active = active[~search.seen[search.face_of[active]]]
         if len(active) == 0:
             break
-        rows, cols = np.nonzero(above_ground(active, group))
-        cast(active[rows], group.astype(np.float32)[cols])
-    faces = np.flatnonzero(seen).astype(np.int64)
+        rows, cols = np.nonzero(search.above_ground(active, group))
+        search.cast(active[rows], group.astype(np.float32)[cols])
+    faces = np.flatnonzero(search.seen).astype(np.int64)
     log.debug("%s: %d of %d faces are outer", vehicle.name, len(faces), n_faces)
-    return faces, sign[faces]
+    return faces, search.sign[faces]
+
+
+class _ExitSearch:
+    """The state of one outer-face search: the face samples, which faces have seen out so far
+    (``seen``, (m,) bool) and the sign that turns each seen face's winding normal outward."""
+
+    def __init__(self, vehicle: Vehicle, normals: np.ndarray, areas: np.ndarray):
+        self.caster = _caster_cached(_ByKey(vehicle))
+        self.normals = normals
+        lo, hi = vehicle.bounds
+        centre = (lo + hi) / 2
+        diag = float(np.linalg.norm(hi - lo))
+        radius = viewer_radius(vehicle)
+        self.eps = 1e-5 * max(diag, 1e-3)
+        self.points, self.face_of = _face_samples(vehicle, areas, diag)
+        self.points32 = self.points.astype(np.float32)
+        rel = self.points - centre
+        c = np.einsum("ij,ij->i", rel, rel) - radius * radius
+        self.seen = np.zeros(len(vehicle.faces), dtype=bool)
+        self.sign = np.ones(len(vehicle.faces))
+        # float32 (a micrometre at 10 m): whether a viewer sits above the ground needs no more, and
+        # these (samples x directions) arrays are the largest of the search
+        self.rel32, self.c32 = rel.astype(np.float32), c.astype(np.float32)
+        self.grounded = bool((self.points[:, 2] >= 0.0).all())
+
+    def cast(self, idx: np.ndarray, d: np.ndarray) -> None:
+        """Rays from samples ``idx`` along unit ``d`` (len(idx), 3) float32; mark the faces whose rays
+        get out. The whole vehicle lies inside the viewer sphere, so no t_max is needed."""
+        free = ~self.caster.occluded(self.points32[idx] + np.float32(self.eps) * d, d, np.inf)
+        hit_faces, d = self.face_of[idx[free]], d[free]
+        new = ~self.seen[hit_faces]
+        hit_faces, d = hit_faces[new], d[new]
+        dots = np.einsum("ij,ij->i", self.normals[hit_faces], d)
+        self.sign[hit_faces] = np.where(dots < 0.0, -1.0, 1.0)
+        self.seen[hit_faces] = True
+
+    def exit_above_ground(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """(len(idx), k) bool: whether the viewer (where each ray meets the viewer sphere) is above
+        the ground. d : (len(idx), k, 3) or (k, 3) directions."""
+        rel32 = self.rel32[idx]
+        b = np.einsum("ij,ikj->ik", rel32, d.astype(np.float32)) if d.ndim == 3 else rel32 @ d.T.astype(np.float32)
+        t_exit = -b + np.sqrt(np.maximum(b * b - self.c32[idx, None], np.float32(0.0)))
+        dz = (d[..., 2] if d.ndim == 3 else d[None, :, 2]).astype(np.float32)
+        return self.points32[idx, 2, None] + t_exit * dz >= 0.0
+
+    def above_ground(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """exit_above_ground, computed only for rays that go down: one from a point at or above
+        the ground along dz >= 0 leaves the sphere above it (half the work of a large mesh)."""
+        if not self.grounded:
+            return self.exit_above_ground(idx, d)
+        if d.ndim == 3:
+            out = np.ones(d.shape[:2], dtype=bool)
+            rows = np.flatnonzero((d[..., 2] < 0.0).any(axis=1))
+            out[rows] = self.exit_above_ground(idx[rows], d[rows])
+            return out
+        out = np.ones((len(idx), len(d)), dtype=bool)
+        down = np.flatnonzero(d[:, 2] < 0.0)
+        out[:, down] = self.exit_above_ground(idx, d[down])
+        return out
 
 
 def _layout(vehicle: Vehicle, outer_triangles: np.ndarray, outward: np.ndarray) -> Layout:

@@ -173,35 +173,20 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
     t0 = clock()
     evaluations, best, best_set = 0, -math.inf, None
     history: list[tuple[int, float, float]] = []
-    stopped = "done"
     while True:
-        if optimizer.done:
-            stopped = "done"
-            break
-        elapsed = clock() - t0
-        if budget.seconds is not None and elapsed >= budget.seconds:
-            stopped = "seconds"
+        stopped = _stop_reason(optimizer, budget, clock() - t0, evaluations)
+        if stopped is not None:
             break
         remaining = budget.evaluations - evaluations if budget.evaluations is not None else 1 << 30
-        if remaining <= 0:
-            stopped = "evaluations"
-            break
         sets = np.atleast_2d(np.asarray(optimizer.ask(int(remaining)), dtype=np.int64))
         if sets.size == 0:
             stopped = "done" if optimizer.done else "evaluations"
             break
         if len(sets) > remaining:
             raise RuntimeError(f"{optimizer.name} asked {len(sets)} sets with {remaining} evaluations left")
-        if optimizer.best_only and getattr(cache, "body_aware", False):
-            # only each batch's best counts: sets that cannot beat it are left at their (cached) bound
-            scores = cache.score_many(sets, floor=best if optimizer.best_only == "run" else None, best_only=True)
-        else:
-            scores = cache.score_many(sets)
-        ok = space.feasible(sets)
-        scores = np.where(ok, scores, INFEASIBLE)
+        scores, complete = _score_batch(optimizer, cache, sets, best)
         optimizer.tell(sets, scores)
         evaluations += len(sets)
-        complete = ok & np.all(sets >= 0, axis=1)
         if complete.any():
             s = np.where(complete, scores, -math.inf)
             i = int(np.argmax(s))
@@ -212,12 +197,10 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
             progress(evaluations, clock() - t0, best)
     if best_set is None and stopped == "seconds" and not optimizer.done:
         # out of time before a complete placement: one last evaluation (greedy fills its set from its bounds)
-        sets = np.atleast_2d(np.asarray(optimizer.ask(1), dtype=np.int64))
-        if sets.size and np.all(sets >= 0) and space.feasible(sets)[0]:
-            scores = cache.score_many(sets)
-            optimizer.tell(sets, scores)
+        last = _last_placement(optimizer, cache)
+        if last is not None:
             evaluations += 1
-            best, best_set = float(scores[0]), sets[0].copy()
+            best_set, best = last
             history.append((evaluations, clock() - t0, best))
     seconds = clock() - t0
     if best_set is None:
@@ -226,6 +209,41 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
         history.append((evaluations, seconds, best))
     return MethodResult(optimizer.name, best_set, best, evaluations, seconds, tuple(history), optimizer.seed,
                         stopped, optimizer.extra())
+
+
+def _stop_reason(optimizer: Optimizer, budget: Budget, elapsed: float, evaluations: int) -> str | None:
+    """Why :func:`drive` stops before the next batch ("done", "seconds", "evaluations"), or None."""
+    if optimizer.done:
+        return "done"
+    if budget.seconds is not None and elapsed >= budget.seconds:
+        return "seconds"
+    if budget.evaluations is not None and budget.evaluations - evaluations <= 0:
+        return "evaluations"
+    return None
+
+
+def _score_batch(optimizer: Optimizer, cache: CoverageCache, sets: np.ndarray,
+                 best: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cached scores (b,) of the sets (b, k), INFEASIBLE where they clash, and which are complete
+    feasible placements (b,) bool."""
+    if optimizer.best_only and getattr(cache, "body_aware", False):
+        # only each batch's best counts: sets that cannot beat it are left at their (cached) bound
+        scores = cache.score_many(sets, floor=best if optimizer.best_only == "run" else None, best_only=True)
+    else:
+        scores = cache.score_many(sets)
+    ok = optimizer.space.feasible(sets)
+    return np.where(ok, scores, INFEASIBLE), ok & np.all(sets >= 0, axis=1)
+
+
+def _last_placement(optimizer: Optimizer, cache: CoverageCache) -> tuple[np.ndarray, float] | None:
+    """One more set asked of the optimizer, scored and told if it is a complete feasible placement:
+    (set (k,), score), else None."""
+    sets = np.atleast_2d(np.asarray(optimizer.ask(1), dtype=np.int64))
+    if not (sets.size and np.all(sets >= 0) and optimizer.space.feasible(sets)[0]):
+        return None
+    scores = cache.score_many(sets)
+    optimizer.tell(sets, scores)
+    return sets[0].copy(), float(scores[0])
 
 
 __all__ = ["Budget", "INFEASIBLE", "MethodResult", "Optimizer", "drive"]

@@ -19,7 +19,6 @@ refinement leaves them, and the certificate (``keep`` in it) is over placements 
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import time
 from dataclasses import dataclass, field
@@ -32,12 +31,13 @@ from ..errors import InputError
 from ..evaluate import Evaluator, MetricSpec
 from ..lidar import Mount
 from ..occupancy import Cylinder
-from ..runio import begin_run, read_json, to_json, vehicle_record, write_json_atomic, write_run
+from ..runio import begin_run, read_json, vehicle_record, write_json_atomic, write_run
 from ..vehicle import Vehicle
 from ..loader import load_vehicle
 from .methods import METHODS, body_cache, default_budget, finish, full_evaluator, make_optimizer, method_config
 from .base import Budget, drive
 from .cache import CoverageCache, cache_key
+from .checkpoints import fingerprint as _fingerprint, method_entry as _method_entry, usable_entry as _usable_entry
 from .layouts import LAYOUTS, layout_indices
 from .refine import RefineConfig, refine
 from .space import SearchSpace, SpaceConfig
@@ -135,39 +135,6 @@ class RunConfig:
             "start": [list(m) for m in self.start],
             "keep": list(self.keep),
         }
-
-
-def _fingerprint(cache, config: RunConfig, method: str, known: list | None = None) -> str:
-    payload = {"cache": cache.key, "space": config.space.to_dict(), "metric": config.metric.to_dict(),
-               "method": method, "budget": config.budget_of(method).to_dict(), "seed": config.seed,
-               "options": config.options.get(method, {}), "objective": "body-aware", "start": config.start,
-               "keep": list(config.keep),
-               "known": [[int(i) for i in x] for x, _ in known or []]}
-    return hashlib.sha1(to_json(payload, indent=None).encode()).hexdigest()[:16]
-
-
-_ENTRY_KEYS = {"score": float, "score_full": float, "indices": list, "mounts": list, "seconds": float,
-               "evaluations": int}
-
-
-def _usable_entry(saved, fingerprint: str, k: int) -> dict | None:
-    """The result in a checkpoint when it has the fingerprint and every field a result needs, else None."""
-    if not isinstance(saved, dict) or saved.get("fingerprint") != fingerprint or not isinstance(saved.get("result"), dict):
-        return None
-    entry = saved["result"]
-    for key, kind in _ENTRY_KEYS.items():
-        value = entry.get(key)
-        if value is None or isinstance(value, bool) or not isinstance(value, (int, float) if kind is float else kind):
-            return None
-    if len(entry["indices"]) != k or len(entry["mounts"]) != k:
-        return None
-    return entry
-
-
-def _method_entry(result) -> dict:
-    d = result.to_dict()
-    d["counts"] = result.counts.tolist() if result.counts is not None else None
-    return d
 
 
 def _with_gap(entry: dict, upper: float | None) -> dict:

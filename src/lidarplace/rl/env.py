@@ -108,6 +108,32 @@ def _check_choices(k, n_points, snap: str, action_frame: str) -> None:
         raise InputError(f"unknown action frame {action_frame!r}; expected one of {', '.join(ACTION_FRAMES)}")
 
 
+def _check_numbers(turn, climb, scan_points, point_lift, fixed_box) -> np.ndarray:
+    """InputError naming the first of the environment's numbers out of range; the fixed box (2, 3)."""
+    if not 0.0 <= float(turn) <= 1.0:
+        raise InputError(f"turn is a probability in [0, 1], got {turn}")
+    if not 0.0 <= float(climb) < 5.0:
+        raise InputError(f"climb is a radius in metres in [0, 5), got {climb}")
+    box = np.asarray(fixed_box, dtype=np.float64).reshape(2, 3)
+    if int(scan_points) < 1 or not 0.0 <= float(point_lift) < 5.0 or np.any(box[1] <= box[0]):
+        raise InputError(f"scan_points must be >= 1, point_lift in [0, 5) m and fixed_box lo < hi; got "
+                         f"{scan_points}, {point_lift}, {box.tolist()}")
+    return box
+
+
+def _check_regions(regions: Sequence[str] | None) -> tuple[str, ...] | None:
+    """The regions as a tuple (None: all of them); InputError naming any unknown one."""
+    if regions is None:
+        return None
+    from ..surface import REGIONS
+
+    regions = tuple(regions)
+    unknown = [r for r in regions if r not in REGIONS]
+    if unknown or not regions:
+        raise InputError(f"unknown region(s) {', '.join(unknown) or '(none given)'}; known: {', '.join(REGIONS)}")
+    return regions
+
+
 class LidarPlacementEnv(gymnasium.Env):
     """Place k LiDARs on a vehicle drawn from ``vehicles``; reward %LO_k.
 
@@ -157,30 +183,16 @@ class LidarPlacementEnv(gymnasium.Env):
             raise InputError("the environment needs at least one vehicle")
         _check_choices(k, n_points, snap, action_frame)
         self.action_frame = action_frame
-        if not 0.0 <= float(turn) <= 1.0:
-            raise InputError(f"turn is a probability in [0, 1], got {turn}")
-        self.turn = float(turn)
-        if not 0.0 <= float(climb) < 5.0:
-            raise InputError(f"climb is a radius in metres in [0, 5), got {climb}")
-        self.climb = float(climb)
+        self.fixed_box = _check_numbers(turn, climb, scan_points, point_lift, fixed_box)
+        self.turn, self.climb = float(turn), float(climb)
         self.scan_points, self.point_lift = int(scan_points), float(point_lift)
-        self.fixed_box = np.asarray(fixed_box, dtype=np.float64).reshape(2, 3)
-        if self.scan_points < 1 or not 0.0 <= self.point_lift < 5.0 or np.any(self.fixed_box[1] <= self.fixed_box[0]):
-            raise InputError(f"scan_points must be >= 1, point_lift in [0, 5) m and fixed_box lo < hi; got "
-                             f"{scan_points}, {point_lift}, {self.fixed_box.tolist()}")
         self._scans: dict[int, tuple] = {}
         for v in self.vehicles:
             if np.abs(v.bounds).max() >= OBS_LIMIT:
                 raise InputError(f"{v.name}: larger than the observation space's +-{OBS_LIMIT:g} m")
         self.k, self.n_points, self.snap = int(k), int(n_points), snap
         self.lidar = get_lidar(lidar)
-        self.regions = None if regions is None else tuple(regions)
-        if self.regions is not None:
-            from ..surface import REGIONS
-
-            unknown = [r for r in self.regions if r not in REGIONS]
-            if unknown or not self.regions:
-                raise InputError(f"unknown region(s) {', '.join(unknown) or '(none given)'}; known: {', '.join(REGIONS)}")
+        self.regions = _check_regions(regions)
         self.spacing = float(spacing)
         self.cylinder = cylinder or Cylinder()
         self.metric = metric or MetricSpec()

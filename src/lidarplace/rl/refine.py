@@ -47,11 +47,7 @@ def refine_placement(env, mounts: Sequence[Mount], budget="300000,60s", seed: in
     cands = mount_candidates(vehicle, spacing=spacing, regions=env.regions)
     centres = np.array([m.position for m in mounts])
     if radius is not None:
-        dist = np.linalg.norm(cands.points[:, None, :] - centres[None], axis=2).min(axis=1)
-        keep = dist <= radius + env.lidar.body_diameter
-        if keep.sum() < env.k:
-            raise InputError(f"{vehicle.name}: only {int(keep.sum())} mount candidates within {radius:g} m of the policy's sensors")
-        cands = type(cands)(cands.points[keep], cands.normals[keep], cands.regions[keep], cands.faces[keep])
+        cands = _candidates_near(env, cands, centres, radius)
     space = SearchSpace(vehicle, SpaceConfig(k=env.k, lidar=env.lidar, regions=env.regions, spacing=spacing), candidates=cands)
     cache = CoverageCache.build(space, cylinder=env.cylinder, metric=env.metric, evaluator=evaluator)
     start = np.array([int(np.argmin(np.linalg.norm(space.anchor - c, axis=1))) for c in centres])
@@ -90,3 +86,14 @@ def refine_placement(env, mounts: Sequence[Mount], budget="300000,60s", seed: in
         "seconds": time.perf_counter() - t0,
         "cache_seconds": float(cache.build_seconds),
     }
+
+
+def _candidates_near(env, cands, centres: np.ndarray, radius: float):
+    """The candidates within ``radius`` metres (plus a body's diameter) of the sensors at ``centres``
+    (k, 3); InputError when fewer than ``env.k`` are left."""
+    dist = np.linalg.norm(cands.points[:, None, :] - centres[None], axis=2).min(axis=1)
+    keep = dist <= radius + env.lidar.body_diameter
+    if keep.sum() < env.k:
+        raise InputError(f"{env.vehicles[0].name}: only {int(keep.sum())} mount candidates within {radius:g} m "
+                         "of the policy's sensors")
+    return type(cands)(cands.points[keep], cands.normals[keep], cands.regions[keep], cands.faces[keep])
