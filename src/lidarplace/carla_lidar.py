@@ -5,17 +5,16 @@ or ``--lidar my_lidar.json`` (``{"channels": "64", ...}`` or ``{"blueprint": ...
 give the model a CARLA user's own blueprint settings describe. Attributes left out take CARLA's
 blueprint defaults (0.9.16: 32 channels, 10 m, 56,000 pts/s, 10 Hz, +10/-30 deg, 360 deg).
 Below lidar.py, as beams.py is: plain fields that :func:`lidarplace.lidar.get_lidar` turns into a
-``LidarModel`` (this module imports nothing of lidarplace's but errors).
+``LidarModel`` (this module imports nothing of lidarplace's but errors and runio's JSON reader).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
-from pathlib import Path
 
 from .errors import InputError
+from .runio import read_json
 
 log = logging.getLogger(__name__)
 
@@ -122,13 +121,7 @@ def spec_fields(spec: str) -> dict | None:
         return attribute_fields(_parse_pairs(spec[len("carla:"):], f"--lidar {spec!r}"), name=spec,
                                 where=f"--lidar {spec!r}")
     if spec.lower().endswith(".json"):
-        path = Path(spec)
-        if not path.is_file():
-            raise InputError(f"--lidar {spec}: no such file")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"--lidar {spec}: not valid JSON ({exc})") from None
+        data = read_json(spec, label=f"--lidar {spec}")
         if not isinstance(data, dict):
             raise InputError(f"--lidar {spec}: expected an object of CARLA attributes")
         attributes = data.get("attributes", data) if "blueprint" in data or "attributes" in data else data

@@ -64,18 +64,20 @@ def write_json_atomic(path: str | Path, obj) -> Path:
     return write_text_atomic(path, to_json(obj) + "\n")
 
 
-def read_json(path: str | Path, kind: type | None = None):
-    """The JSON in ``path``; with ``kind`` (dict or list) refuse any other top-level value."""
+def read_json(path: str | Path, kind: type | None = None, label: str | None = None):
+    """The JSON in ``path``; with ``kind`` (dict or list) refuse any other top-level value.
+    label : how errors name the file (default: its path), e.g. ``--lidar FILE``."""
     path = Path(path)
+    label = str(path) if label is None else label
     if not path.is_file():
-        raise InputError(f"{path}: no such file")
+        raise InputError(f"{label}: no such file")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
+        raise InputError(f"{label}: not valid JSON ({exc})") from None
     if kind is not None and not isinstance(data, kind):
         want = {dict: "a JSON object", list: "a JSON list"}.get(kind, kind.__name__)
-        raise InputError(f"{path}: holds {_json_kind(data)}, expected {want}; remove it or use another folder")
+        raise InputError(f"{label}: holds {_json_kind(data)}, expected {want}; remove it or use another folder")
     return data
 
 

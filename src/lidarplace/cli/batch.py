@@ -8,7 +8,10 @@ from typing import Annotated, Optional
 import typer
 
 from . import app
-from .common import JsonOpt, LidarOpt, NoProgressOpt, SeedOpt, ThresholdOpt, WeightingOpt, console
+from .common import (
+    AddressOpt, BudgetOpt, JsonOpt, KOpt, LidarOpt, MethodOpt, NoProgressOpt, RefineOpt, SeedOpt, SpacingOpt, ThresholdOpt,
+    WeightingOpt, console,
+)
 
 batch_app = typer.Typer(help="Run optimize, place or evaluate on every vehicle of a catalogue (Ray or serial); resumes.",
                         no_args_is_help=True)
@@ -17,10 +20,8 @@ app.add_typer(batch_app, name="batch")
 VehiclesOpt = Annotated[str, typer.Option("--vehicles", help="`library`, a folder of meshes, NAME,..., variant:NAME:SEED, or a mix.")]
 BatchOutOpt = Annotated[Path, typer.Option("--out", "-o", help="Batch folder: results.csv, results.json, a run folder per vehicle; an existing one resumes.")]
 ExecutorOpt = Annotated[str, typer.Option("--executor", help="ray (an embedded local Ray, or --address) or local (serial, in this process).")]
-AddressOpt = Annotated[Optional[str], typer.Option("--address", help="Join this Ray cluster (`ray start --head` prints it; `auto` finds a local one).")]
 WorkersOpt = Annotated[Optional[int], typer.Option("--workers", help="Vehicles in flight at once (default: every core).")]
 StrictOpt = Annotated[bool, typer.Option("--strict", help="Exit 2 when any vehicle failed (default: only when all did).")]
-KOpt = Annotated[int, typer.Option("--k", "-k", help="Number of sensors.")]
 
 
 def _go(command: str, vehicles: str, settings: dict, out: Path, executor: str, address, workers, seed: int,
@@ -123,12 +124,12 @@ def batch_optimize(
     out: BatchOutOpt,
     vehicles: VehiclesOpt = "library",
     k: KOpt = 4,
-    method: Annotated[str, typer.Option("--method", "-m", help="random, greedy, ga, cmaes, milp, a comma list, or all.")] = "greedy",
+    method: MethodOpt = "greedy",
     lidar: LidarOpt = "thesis",
     region: Annotated[Optional[list[str]], typer.Option("--region", "-r", help="Mount region(s), repeatable or comma list (default roof).")] = None,
-    spacing: Annotated[float, typer.Option("--spacing", help="Candidate grid spacing, metres.")] = 0.05,
-    budget: Annotated[Optional[str], typer.Option("--budget", "-b", help="Per method: N evaluations, Ns seconds, or N,Ns.")] = None,
-    refine: Annotated[int, typer.Option("--refine", help="Full evaluations of the occlusion-aware refinement (0: off).")] = 200,
+    spacing: SpacingOpt = 0.05,
+    budget: BudgetOpt = None,
+    refine: RefineOpt = 200,
     layouts: Annotated[bool, typer.Option("--layouts", help="Also score the baseline layouts on each vehicle.")] = False,
     cache_chunks: Annotated[int, typer.Option("--cache-chunks", help="Large vehicles: cast each vehicle's coverage cache as this many chunks of candidates over the workers, one vehicle at a time (0: one task per vehicle).")] = 0,
     weighting: WeightingOpt = "base2",

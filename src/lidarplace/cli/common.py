@@ -23,6 +23,13 @@ WeightingOpt = Annotated[str, typer.Option("--weighting", help="Metric: base2 (K
 ThresholdOpt = Annotated[int, typer.Option("--threshold", help="binary metric: sensors needed for a cell to count.")]
 BackendOpt = Annotated[str, typer.Option("--backend", help="Ray caster: auto, mitsuba or embreex.")]
 OutOpt = Annotated[Optional[Path], typer.Option("--out", "-o", help="Run directory for config.json and result.json.")]
+# Options of the single commands and their batch forms (batch optimize, sweep), said once here.
+KOpt = Annotated[int, typer.Option("--k", "-k", min=1, help="Number of sensors.")]
+MethodOpt = Annotated[str, typer.Option("--method", "-m", help="random, greedy, ga, cmaes, milp, a comma list, or all.")]
+SpacingOpt = Annotated[float, typer.Option("--spacing", help="Candidate grid spacing, metres.")]
+BudgetOpt = Annotated[Optional[str], typer.Option("--budget", "-b", help="Per method: N evaluations, Ns seconds, or N,Ns (default: 20000; greedy until done; MILP 60 s).")]
+RefineOpt = Annotated[int, typer.Option("--refine", help="Full evaluations of the occlusion-aware refinement of the best answer (0: off).")]
+AddressOpt = Annotated[Optional[str], typer.Option("--address", help="Join this Ray cluster (`ray start --head` prints it; `auto` finds a local one).")]
 
 
 def import_options(scale=None, units=None, up=None, forward=None) -> dict:

@@ -50,7 +50,7 @@ def evaluate(
     """Score sensors at the given mounts: %LO_k, per-sensor coverage, blind cells."""
     from ..errors import InputError
     from ..evaluate import Evaluator, MetricSpec
-    from ..lidar import Mount, get_lidar
+    from ..lidar import get_lidar
     from ..runio import check_out_dir, to_json
     from .common import command_line, refuse_overlapping_bodies, run_folder
 
@@ -58,21 +58,8 @@ def evaluate(
         check_out_dir(out)
     elif plot:
         raise InputError("--plot needs --out RUN_DIR to write the figures into")
-    if rig is not None:  # a rig file: its mounts, models and vehicle (issue 13)
-        if at:
-            raise InputError("give the sensors with --at or with --rig, not both")
-        from .rigopts import rig_input
-
-        given = rig_input(rig, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
-        mounts, model, veh, vehicle = list(given.mounts), list(given.lidars), given.vehicle, given.vehicle_spec
-        opts = given.import_options
-    elif not at and not plot:
-        raise InputError("no sensors: give --at X,Y,Z[,ROLL,PITCH,YAW] once per sensor, or --rig FILE "
-                         "(or --plot --out RUN_DIR alone for the %LO_1 map with none placed)")
-    else:
-        vehicle, lidar = vehicle or "box", lidar or "thesis"
-        mounts = [Mount.parse(a) for a in at or []]
-        opts = import_options(scale, units, up, forward)
+    mounts, model, veh, vehicle, lidar, opts = _sensors(at, rig, rig_origin, vehicle, lidar, plot,
+                                                        import_options(scale, units, up, forward))
     if normalisation not in ("weights", "cells"):
         raise InputError(f"--normalisation {normalisation!r}: expected weights or cells")
     sectors = _parse_sectors(sector or [])
@@ -90,10 +77,7 @@ def evaluate(
             _empty_map(veh, ev, out, plot, seed, no_progress, json_out, opts)
         return
     result = ev.evaluate(mounts, occlude_bodies=not no_bodies)
-    data = result.to_dict()
-    data["vehicle"] = {"name": veh.name, "source": veh.source, "size": [float(x) for x in veh.size]}
-    if multires:
-        data["multires"] = ev.multires(mounts)
+    data = _result_data(ev, veh, mounts, result, multires)
     from .metrics import extra_metrics, metric_options
 
     extra_options = metric_options(metric, blind_bin, blind_radius, target, min_points, not no_bodies)
@@ -116,6 +100,35 @@ def evaluate(
         from .metrics import print_metrics
 
         print_metrics(extra)
+
+
+def _sensors(at, rig, rig_origin, vehicle, lidar, plot: bool, opts: dict) -> tuple:
+    """(mounts, models, Vehicle, vehicle spec, LiDAR spec, import options): a rig's (--rig, with its
+    models and loaded vehicle), else the --at mounts with models and Vehicle None (not loaded yet)."""
+    from ..errors import InputError
+    from ..lidar import Mount
+
+    if rig is not None:  # a rig file: its mounts, models and vehicle (issue 13)
+        if at:
+            raise InputError("give the sensors with --at or with --rig, not both")
+        from .rigopts import rig_input
+
+        given = rig_input(rig, vehicle, lidar, opts, rig_origin)
+        return list(given.mounts), list(given.lidars), given.vehicle, given.vehicle_spec, lidar, given.import_options
+    if not at and not plot:
+        raise InputError("no sensors: give --at X,Y,Z[,ROLL,PITCH,YAW] once per sensor, or --rig FILE "
+                         "(or --plot --out RUN_DIR alone for the %LO_1 map with none placed)")
+    return [Mount.parse(a) for a in at or []], None, None, vehicle or "box", lidar or "thesis", opts
+
+
+def _result_data(ev, veh, mounts, result, multires: bool) -> dict:
+    """The evaluation as result.json holds it, with the vehicle's name, source and size (and the
+    multi-resolution score when asked)."""
+    data = result.to_dict()
+    data["vehicle"] = {"name": veh.name, "source": veh.source, "size": [float(x) for x in veh.size]}
+    if multires:
+        data["multires"] = ev.multires(mounts)
+    return data
 
 
 def _parse_sectors(items: list[str]) -> dict[str, float]:

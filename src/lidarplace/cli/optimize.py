@@ -12,6 +12,7 @@ from .common import (
     CellOpt, ForwardOpt, HeightOpt, JsonOpt, NoProgressOpt, OutOpt, RadiusOpt, ScaleOpt, SeedOpt,
     UnitsOpt, UpOpt, console, cylinder_cli, import_options, load_vehicle_cli, mounts_table,
 )
+from .common import BudgetOpt, MethodOpt, RefineOpt, SpacingOpt
 from .rigopts import MaybeLidarOpt, MaybeVehicleOpt, RigOpt, RigOriginOpt
 
 
@@ -112,14 +113,14 @@ class _Silent:
 def optimize(
     vehicle: MaybeVehicleOpt = None,
     k: Annotated[Optional[int], typer.Option("--k", "-k", help="Number of sensors (default 4, or the rig's).")] = None,
-    method: Annotated[str, typer.Option("--method", "-m", help="random, greedy, ga, cmaes, milp, a comma list, or all.")] = "all",
+    method: MethodOpt = "all",
     lidar: MaybeLidarOpt = None,
     rig: RigOpt = None,
     keep: Annotated[Optional[str], typer.Option("--keep", help="With --rig: sensors held where they are, e.g. 1,3 (1-based); the others move.")] = None,
     rig_origin: RigOriginOpt = None,
     region: Annotated[Optional[list[str]], typer.Option("--region", "-r", help="Mount region(s): roof (default), bonnet, boot, front, rear, left, right, front_bumper, rear_bumper, or all; repeatable or comma list.")] = None,
-    spacing: Annotated[float, typer.Option("--spacing", help="Candidate grid spacing, metres.")] = 0.05,
-    budget: Annotated[Optional[str], typer.Option("--budget", "-b", help="Per method: N evaluations, Ns seconds, or N,Ns (default: 20000; greedy until done; MILP 60 s).")] = None,
+    spacing: SpacingOpt = 0.05,
+    budget: BudgetOpt = None,
     time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="MILP time limit, seconds (default: --budget seconds or 60).")] = None,
     min_separation: Annotated[Optional[float], typer.Option("--min-separation", help="Least distance between sensors, metres (default: the body diameter).")] = None,
     max_height: Annotated[Optional[float], typer.Option("--max-height", help="Highest optical centre allowed, metres.")] = None,
@@ -130,7 +131,7 @@ def optimize(
     yaw: Annotated[Optional[str], typer.Option("--yaw", help="LO,HI allowed yaw, degrees.")] = None,
     angle_step: Annotated[float, typer.Option("--angle-step", help="Orientation grid step, degrees.")] = 10.0,
     option: Annotated[Optional[list[str]], typer.Option("--option", help="Method setting METHOD.FIELD=VALUE, e.g. ga.population=128; repeatable.")] = None,
-    refine: Annotated[int, typer.Option("--refine", help="Full evaluations of the occlusion-aware refinement of the best answer (0: off).")] = 200,
+    refine: RefineOpt = 200,
     no_layouts: Annotated[bool, typer.Option("--no-layouts", help="Skip the baseline layouts (center, line, ...).")] = False,
     start: Annotated[Optional[list[str]], typer.Option("--start", help="X,Y,Z,ROLL,PITCH,YAW of one sensor of a starting rig (metres, degrees); repeat k times. Scored as it is, and refined.")] = None,
     weighting: WeightingOpt = "base2",
@@ -152,10 +153,34 @@ def optimize(
 
     Re-running with the same --out RUN_DIR reuses its cache and the methods that finished.
     """
-    from ..errors import InputError
     from ..evaluate import MetricSpec
-    from ..optimize import METHODS, Budget, RunConfig, SpaceConfig, run_optimize
+    from ..optimize import Budget, RunConfig
     from ..runio import to_json
+
+    methods = _methods(method)
+    rig_fields = _rig_start(rig, keep, k, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
+    veh = rig_fields.pop("vehicle", None)
+    k, vehicle, lidar = _sensors(rig, rig_fields, start, k, vehicle, lidar)
+    space = _space_config(k, lidar, free, region, spacing, box, min_separation, max_height, (roll, pitch, yaw), angle_step)
+    opts = rig_fields.pop("import_options", None) if rig is not None else import_options(scale, units, up, forward)
+    veh = veh or load_vehicle_cli(vehicle, scale, units, up, forward)
+    config = RunConfig(
+        vehicle=vehicle, import_options=opts, space=space, methods=tuple(methods), budget=Budget.parse(budget),
+        seed=seed, cylinder=cylinder_cli(radius, height, cell_size), metric=MetricSpec(weighting, threshold),
+        backend=backend, layouts=() if no_layouts else RunConfig.__dataclass_fields__["layouts"].default,
+        options=_parse_options(option, time_limit), refine=refine, **rig_fields,
+    )
+    result = _run(config, out, veh, quiet=no_progress or json_out)
+    if json_out:
+        typer.echo(to_json(_json_view(result)))
+        return
+    _print(result)
+
+
+def _methods(method: str) -> list[str]:
+    """--method as a list of method names (``all``: every one); InputError naming an unknown one."""
+    from ..errors import InputError
+    from ..optimize import METHODS
 
     methods = _list([method])
     if methods == ["all"]:
@@ -165,10 +190,14 @@ def optimize(
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise InputError(f"unknown method {bad[0]!r}; known: {', '.join(METHODS)} or all")
-    regions = _list(region) or ["roof"]
-    region_cfg = None if regions == ["all"] else tuple(regions)
-    rig_fields = _rig_start(rig, keep, k, vehicle, lidar, import_options(scale, units, up, forward), rig_origin)
-    veh = rig_fields.pop("vehicle", None)
+    return methods
+
+
+def _sensors(rig, rig_fields: dict, start, k, vehicle, lidar) -> tuple:
+    """(k, vehicle spec, LiDAR spec or models): a rig's own, else the options' with their defaults;
+    a starting rig given as numbers (--start) goes into ``rig_fields``."""
+    from ..errors import InputError
+
     if rig is not None:
         k, vehicle, lidar = len(rig_fields["start"]), rig_fields.pop("vehicle_spec"), rig_fields.pop("lidar")
     if start:  # a starting rig given as numbers
@@ -176,14 +205,24 @@ def optimize(
             raise InputError("give the starting rig with --rig or with --start, not both")
         rig_fields["start"] = tuple(_floats(text, 6, "--start") for text in start)
         k = len(start) if k is None else k
-    k, vehicle = 4 if k is None else k, vehicle or "box"
-    from ..carla_lidar import split_lidar_list
+    return 4 if k is None else k, vehicle or "box", lidar
 
+
+def _space_config(k: int, lidar, free: bool, region, spacing: float, box, min_separation, max_height,
+                  angles: tuple, angle_step: float):
+    """The SpaceConfig of the options: --lidar (one model or a comma list), --region, --box, --roll/--pitch/--yaw."""
+    from ..carla_lidar import split_lidar_list
+    from ..errors import InputError
+    from ..optimize import SpaceConfig
+
+    regions = _list(region) or ["roof"]
+    region_cfg = None if regions == ["all"] else tuple(regions)
     lidars = split_lidar_list(lidar or "thesis") if lidar is None or isinstance(lidar, str) else [lidar]
     if not lidars:
         raise InputError("--lidar: give a preset name")
     box_values = _floats(box, 6, "--box")
-    space = SpaceConfig(
+    roll, pitch, yaw = angles
+    return SpaceConfig(
         k=k, lidar=lidars[0] if len(lidars) == 1 else tuple(lidars), placement="free" if free else "surface",
         regions=region_cfg, spacing=spacing,
         box=None if box_values is None else (box_values[:3], box_values[3:]),
@@ -193,29 +232,28 @@ def optimize(
         yaw_bounds=_floats(yaw, 2, "--yaw") or (0.0, 0.0),
         angle_step=angle_step,
     )
-    opts = rig_fields.pop("import_options", None) if rig is not None else import_options(scale, units, up, forward)
-    veh = veh or load_vehicle_cli(vehicle, scale, units, up, forward)
-    config = RunConfig(
-        vehicle=vehicle, import_options=opts, space=space, methods=tuple(methods), budget=Budget.parse(budget),
-        seed=seed, cylinder=cylinder_cli(radius, height, cell_size), metric=MetricSpec(weighting, threshold),
-        backend=backend, layouts=() if no_layouts else RunConfig.__dataclass_fields__["layouts"].default,
-        options=_parse_options(option, time_limit), refine=refine, **rig_fields,
-    )
-    totals = {m: config.budget_of(m).evaluations for m in methods}
-    reporter = _Silent() if (no_progress or json_out) else _RichProgress(totals)
+
+
+def _run(config, out, veh, quiet: bool) -> dict:
+    """run_optimize with a bar per method on stderr (none when ``quiet``), holding the run folder ``out``."""
     import contextlib
 
+    from ..optimize import run_optimize
     from .common import command_line, run_folder
 
+    totals = {m: config.budget_of(m).evaluations for m in config.methods}
+    reporter = _Silent() if quiet else _RichProgress(totals)
     with run_folder(out, command_line()) if out is not None else contextlib.nullcontext(), reporter:
-        result = run_optimize(config, out, vehicle=veh, progress=reporter)
-    if json_out:
-        slim = {key: value for key, value in result.items() if key != "vehicle"}
-        slim["vehicle"] = {kk: result["vehicle"][kk] for kk in ("name", "source", "size", "triangles")}
-        slim["best"] = {kk: vv for kk, vv in result["best"].items() if kk != "counts"}
-        typer.echo(to_json(slim))
-        return
-    _print(result)
+        return run_optimize(config, out, vehicle=veh, progress=reporter)
+
+
+def _json_view(result: dict) -> dict:
+    """What --json prints: the result without the bulk (the vehicle's name, source, size and
+    triangles; the best answer without its cell counts)."""
+    slim = {key: value for key, value in result.items() if key != "vehicle"}
+    slim["vehicle"] = {kk: result["vehicle"][kk] for kk in ("name", "source", "size", "triangles")}
+    slim["best"] = {kk: vv for kk, vv in result["best"].items() if kk != "counts"}
+    return slim
 
 
 def _rig_start(rig, keep, k, vehicle, lidar, opts, origin) -> dict:

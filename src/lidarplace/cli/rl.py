@@ -9,10 +9,8 @@ import typer
 
 from . import app
 from .common import (
-    ForwardOpt, JsonOpt, LidarOpt, NoProgressOpt, OutOpt, ScaleOpt, SeedOpt, UnitsOpt, UpOpt, VehicleOpt, console, import_options, mounts_table,
+    ForwardOpt, JsonOpt, KOpt, LidarOpt, NoProgressOpt, OutOpt, ScaleOpt, SeedOpt, UnitsOpt, UpOpt, VehicleOpt, console, import_options, mounts_table,
 )
-
-KOpt = Annotated[int, typer.Option("--k", "-k", min=1, help="Number of sensors.")]
 
 
 @app.command()
@@ -71,16 +69,21 @@ def train(
     if json_out:
         typer.echo(to_json({k: v for k, v in result.items() if k != "curve"}))
         return
+    _print_trained(result, out, agent.k)
+
+
+def _print_trained(result: dict, out: Path, k: int) -> None:
+    """What a finished train run says: resumed or not, steps, the greedy score, the critic's fit, the files."""
     t = result["timings"]
     con = console()
     if result.get("resumed_from") is not None:
         con.print(f"resumed the run in {out} at step {result['resumed_from']}")
     con.print(f"trained {result['steps']} steps on {len(result['train_vehicles'])} vehicle(s) "
               f"({t['steps_per_second']:.2f} steps/s); held out {len(result['holdout_vehicles'])}")
-    con.print(f"greedy %LO_{agent.k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
+    con.print(f"greedy %LO_{k} on the training vehicles: [bold]{result['final_greedy']['train_mean']:.4f}[/bold] "
               f"(policy.pt: the weights of step {result['policy_step']})")
     q = result["q_grid"]
-    con.print(f"critic Q against the true %LO_{agent.k} over {q['size']} x {q['size']} positions on {q['vehicle']}: "
+    con.print(f"critic Q against the true %LO_{k} over {q['size']} x {q['size']} positions on {q['vehicle']}: "
               f"Pearson {q['pearson']:.3f}, Spearman {q['spearman']:.3f}")
     con.print(f"policy: {Path(out) / 'policy.pt'}   curve: {Path(out) / 'curve.png'}   TensorBoard: {Path(out) / 'tensorboard'}")
 

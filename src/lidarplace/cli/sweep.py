@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from . import app
-from .common import JsonOpt, SeedOpt, console
+from .common import AddressOpt, JsonOpt, KOpt, SeedOpt, console
 
 
 @app.command()
@@ -21,9 +21,9 @@ def sweep(
     rungs: Annotated[int, typer.Option("--rungs", help="Held-out scorings per trial, where ASHA may stop it.")] = 4,
     vehicles: Annotated[str, typer.Option(help="Vehicles, split once into training and held-out: library, NAME,...")] = "library",
     holdout: Annotated[str, typer.Option(help="Fraction held out, scored by each trial's one-pass placement.")] = "1/3",
-    k: Annotated[int, typer.Option("--k", "-k", help="Number of sensors.")] = 4,
+    k: KOpt = 4,
     workers: Annotated[Optional[int], typer.Option("--workers", help="Trials at once (default: every core Ray has).")] = None,
-    address: Annotated[Optional[str], typer.Option("--address", help="Join this Ray cluster instead of an embedded one.")] = None,
+    address: AddressOpt = None,
     seed: SeedOpt = 0,
     json_out: JsonOpt = False,
 ) -> None:

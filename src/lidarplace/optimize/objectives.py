@@ -15,6 +15,10 @@ for %LO and the detectable fraction, and from below for the seen disc):
   Score: the seen fraction of the disc, 1 - blind area / (pi R^2).
 * ``threshold`` (detectable targets): a target is detected when the chosen candidates' points sum to
   at least N. Score: the detectable fraction over the targets.
+
+Beside :mod:`.cache`: the coverage cache scores %LO_k for the k-slot search methods as bitsets
+(sector weights included, millions of sets a second); a ``levels`` table is the same %LO_k as sparse
+rows a MILP over sets of any size reads, where a candidate is a position and a model with a cost.
 """
 
 from __future__ import annotations
