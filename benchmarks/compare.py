@@ -13,7 +13,8 @@ further from 1 than that noise is marked DIFF; scores and counts should be ident
 
 A revision is written out with ``git archive`` into ``$TMPDIR/lidarplace-compare/<sha>`` (reused
 when it is there); the working tree is used as it is, uncommitted changes included. Each side gets
-a mesh and surface cache of its own (``LIDARPLACE_CACHE``), warm after the first round.
+a mesh and surface cache of its own (``LIDARPLACE_CACHE``), warm after the first round, and both
+read the real meshes from this checkout's ``../shared/vehicles`` (or ``$LIDARPLACE_TEST_MESHES``).
 """
 
 from __future__ import annotations
@@ -70,6 +71,9 @@ def checkout(rev: str | None) -> tuple[Path, str]:
 def run_once(root: Path, name: str, cache: Path, timeout: float) -> list[list]:
     """One run of benchmark ``name`` in the tree at ``root``: its rows [name, value, unit]."""
     env = {**os.environ, "PYTHONPATH": f"{root / 'src'}{os.pathsep}{root}", "LIDARPLACE_CACHE": str(cache)}
+    shared = REPO.parent / "shared" / "vehicles"  # a written-out revision has no ../shared beside it
+    if "LIDARPLACE_TEST_MESHES" not in env and (shared / "manifest.csv").is_file():
+        env["LIDARPLACE_TEST_MESHES"] = str(shared)
     proc = subprocess.run([sys.executable, "-c", WORKER, name], cwd=root, env=env, capture_output=True,
                           text=True, timeout=timeout)
     lines = [line for line in proc.stdout.splitlines() if line.startswith(MARK)]
