@@ -169,7 +169,6 @@ def drive(optimizer: Optimizer, cache: CoverageCache, budget: Budget | None = No
     progress(evaluations, seconds, best) : called after each batch.
     """
     budget = budget or Budget()
-    space = optimizer.space
     t0 = clock()
     evaluations, best, best_set = 0, -math.inf, None
     history: list[tuple[int, float, float]] = []
