@@ -23,6 +23,7 @@ from ..lidar import LidarModel
 from ..occupancy import Cylinder, wall_hits
 from ..raycast import RayCaster, body_blocks
 from ..raycast.bodies import sphere_windows
+from .shadow_grid import OpenRays, hidden_cells
 
 _EDGE = 1e-4
 """Metres on the wall: a hit this close to a cell edge counts for both cells (float32 kernels)."""
@@ -187,6 +188,11 @@ class PairShadows:
         mounts = [space.mount(r % space.n, slot_of_type[r // space.n]) for r in range(rows)] if rows <= 200_000 else None
         self._pos = np.array([m.position for m in mounts])
         self._rot = np.array([m.rotation() for m in mounts])
+        self._upright = np.all(np.abs(self._rot - np.eye(3)) == 0, axis=(1, 2))
+        self.open_rays = OpenRays(self._model, self._pos, cylinder, caster)
+        """Each shooter's open rays, tabled once (the upright pairs' fast path, :mod:`.shadow_grid`)."""
+        self.fast = True
+        """Upright pairs from the open-ray tables; False: every pair the windowed way (the reference)."""
 
     def _model(self, row: int) -> LidarModel:
         return self.space.model_types[row // self.space.n]
@@ -265,6 +271,8 @@ class PairShadows:
         radius = np.array([m.body_diameter / 2 for m in body_model])
         half = np.array([m.body_height / 2 for m in body_model])
         pos_s, rot_s = self._pos[shooters], self._rot[shooters]
+        if self.fast and np.all(self._upright[shooters]) and np.all(self._upright[bodies]):
+            return self._compute_upright(model, shooters, bodies, radius, half)
         pair, ray, windows = pair_blocked_rays(model, pos_s, rot_s, self._pos[bodies], self._rot[bodies], radius, half)
         empty = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         if len(pair) == 0:
@@ -303,6 +311,21 @@ class PairShadows:
             is_open[hit_cand[use][reach]] = True
         lost = cand[~is_open]
         return lost // C, lost % C
+
+    def _compute_upright(self, model: LidarModel, shooters, bodies, radius, half):
+        """As :meth:`_compute_model` for upright shooters and bodies, from the shooters' open-ray tables."""
+        self.open_rays.ensure(shooters)
+        pos_s, pos_b = self._pos[shooters], self._pos[bodies]
+        windows = body_windows(model, pos_s, self._rot[shooters], pos_b, radius, half)
+        counts = (windows[1] - windows[0]) * windows[3]
+        owners, cells = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        for sel in _chunks(counts, _RAY_CHUNK):
+            pair, ray = enumerate_rays(model, windows, sel)
+            o, c = hidden_cells(model, self.cylinder, self.open_rays, self._seen, shooters, pos_s, pos_b,
+                                radius, half, pair, ray)
+            owners.append(o)
+            cells.append(c)
+        return np.concatenate(owners), np.concatenate(cells)
 
 
 __all__ = ["PairShadows", "body_windows", "pair_blocked_rays", "wall_cells"]

@@ -1,0 +1,166 @@
+"""Pair shadow sets of upright sensors from a per-shooter table of open rays (the fast path of
+:mod:`lidarplace.optimize.shadow`).
+
+The definition is the one of :mod:`.shadow`: a cell c is hidden from shooter i by body j when i
+sees c on its own (the coverage cache's bit), some ray of i that j's body blocks lands in c, and
+every ray of i that lands in c (within ``_EDGE`` of it) and that the vehicle does not block is
+blocked by j's body. There, the rays that could open a candidate cell are searched again for every
+pair (the windows widened by a cell's size, cast against the vehicle). Here each shooter's rays
+are cast against the vehicle once, into a table: which rays are open, and per cell how many open
+rays land in it (``open_count``). A pair then needs only the rays its body blocks: c is hidden
+exactly when the blocked open rays landing in c are all of c's open rays. The shooter's table
+costs one cast of its rays (a few ms on Mitsuba); a pair costs its window's rays only.
+
+Only for upright shooters and bodies (the roof's default): the body test is then the cylinder's
+in the vehicle frame, the kernel's own slab form (:func:`lidarplace.raycast.bodies.enters_cylinder`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..lidar import LidarModel
+from ..occupancy import Cylinder, NumpyOps, wall_distance
+from ..raycast.bodies import enters_cylinder
+
+_EDGE = 1e-4
+"""Metres on the wall: a hit this close to a cell edge counts for both cells (as in :mod:`.shadow`)."""
+
+_SHOOTER_BATCH = 8
+"""Shooters whose rays are tabled at once (bounds memory: about 100 bytes a ray)."""
+
+
+def upright_wall_cells(cylinder: Cylinder, pos: np.ndarray, d: tuple, max_range: float):
+    """Where rays from ``pos`` (m, 3) along ``d`` (three (m,) components) meet the wall.
+
+    Returns cells (m, 5) int64 (the own cell, then the cells across an edge within ``_EDGE``, or the
+    own cell again) and valid (m,) bool; the same cells as :func:`.shadow.wall_cells`.
+    """
+    o = (pos[:, 0], pos[:, 1], pos[:, 2])
+    t, z, valid = wall_distance(NumpyOps, o, d, cylinder.radius, cylinder.height, max_range)
+    t = np.where(valid, t, 0.0)
+    n_a, n_h = cylinder.shape
+    fa = np.mod(np.arctan2(o[1] + t * d[1], o[0] + t * d[0]), 2 * np.pi) / (2 * np.pi) * n_a
+    fh = np.where(valid, z, 0.0) / cylinder.height * n_h
+    ia = np.minimum(np.floor(fa).astype(np.int64), n_a - 1)
+    ih = np.clip(np.floor(fh).astype(np.int64), 0, n_h - 1)
+    cell = ia * n_h + ih
+    tol_a, tol_h = _EDGE / cylinder.radius / (2 * np.pi) * n_a, _EDGE / cylinder.height * n_h
+    out = np.empty((len(cell), 5), dtype=np.int64)
+    out[:, 0] = cell
+    for col, side in ((1, -1), (3, 1)):
+        near_a = np.abs(fa - (np.floor(fa) + (side > 0))) < tol_a
+        out[:, col] = np.where(near_a, np.mod(ia + side, n_a) * n_h + ih, cell)
+        other = ih + side
+        near_h = (np.abs(fh - (np.floor(fh) + (side > 0))) < tol_h) & (other >= 0) & (other < n_h)
+        out[:, col + 1] = np.where(near_h, ia * n_h + other, cell)
+    return out, valid, t
+
+
+def _distinct(cells: np.ndarray) -> np.ndarray:
+    """(m, 5) cells -> (m, 5) bool: the first occurrence of each cell in its row (a ray counts once a cell)."""
+    keep = np.ones(cells.shape, dtype=bool)
+    for v in range(1, cells.shape[1]):
+        keep[:, v] = np.all(cells[:, v:v + 1] != cells[:, :v], axis=1)
+    return keep
+
+
+class OpenRays:
+    """Per shooter row, lazily: which of its rays the vehicle leaves open, and how many open rays
+    land in each cell (edge hits counting for both cells).
+
+    model_of(row) -> LidarModel; positions : (R, 3) optical centres of the rows; caster : the
+    vehicle's ray caster.
+    """
+
+    def __init__(self, model_of, positions: np.ndarray, cylinder: Cylinder, caster):
+        self.model_of = model_of
+        self.positions = positions
+        self.cylinder = cylinder
+        self.caster = caster
+        self._bits: dict[int, np.ndarray] = {}
+        self._count: dict[int, np.ndarray] = {}
+
+    def ensure(self, rows: np.ndarray) -> None:
+        """Table the rows not tabled yet (all of one model)."""
+        todo = [int(r) for r in np.unique(rows) if int(r) not in self._bits]
+        for start in range(0, len(todo), _SHOOTER_BATCH):
+            self._table(np.array(todo[start:start + _SHOOTER_BATCH], dtype=np.int64))
+
+    def _table(self, rows: np.ndarray) -> None:
+        model = self.model_of(int(rows[0]))
+        dirs = model.directions()
+        n_rays, C = model.n_rays, self.cylinder.n_cells
+        owner = np.repeat(np.arange(len(rows)), n_rays)
+        ray = np.tile(np.arange(n_rays), len(rows))
+        pos = self.positions[rows][owner]
+        d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
+        cells, valid, t = upright_wall_cells(self.cylinder, pos, d, model.range)
+        is_open = valid.copy()
+        at = np.flatnonzero(valid)
+        is_open[at] = ~self.caster.occluded(pos[at], dirs[ray[at]], t[at])
+        keep = _distinct(cells) & is_open[:, None]
+        counts = np.bincount((owner[:, None] * C + cells)[keep], minlength=len(rows) * C).reshape(len(rows), C)
+        bits = np.packbits(is_open.reshape(len(rows), n_rays), axis=1, bitorder="little")
+        for m, r in enumerate(rows.tolist()):
+            self._bits[r] = bits[m]
+            self._count[r] = counts[m].astype(np.int32)
+
+    def is_open(self, rows: np.ndarray, rays: np.ndarray) -> np.ndarray:
+        """(m,) bool: whether ray ``rays[i]`` of shooter ``rows[i]`` is open (rows tabled)."""
+        out = np.empty(len(rows), dtype=bool)
+        for r in np.unique(rows).tolist():
+            at = np.flatnonzero(rows == r)
+            byte = self._bits[r][rays[at] >> 3]
+            out[at] = ((byte >> (rays[at] & 7).astype(np.uint8)) & 1).astype(bool)
+        return out
+
+    def open_count(self, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """(m,) int: open rays of shooter ``rows[i]`` landing in ``cells[i]`` (rows tabled)."""
+        out = np.empty(len(rows), dtype=np.int64)
+        for r in np.unique(rows).tolist():
+            at = np.flatnonzero(rows == r)
+            out[at] = self._count[r][cells[at]]
+        return out
+
+
+def hidden_cells(model: LidarModel, cylinder: Cylinder, open_rays: OpenRays, seen, shooter_rows: np.ndarray,
+                 pos_s: np.ndarray, pos_b: np.ndarray, radius: np.ndarray, half: np.ndarray, pair: np.ndarray,
+                 ray: np.ndarray):
+    """(pair, cell) of the cells hidden for the pairs whose window rays are (pair, ray).
+
+    shooter_rows, pos_s, pos_b, radius, half : (P,) / (P, 3) per pair (upright shooter and body);
+    pair, ray : (m,) every ray of each pair's window (local indices ``channel * n_az + q``);
+    seen(rows, cells) -> bool, the shooter's own view (the coverage cache).
+    """
+    dirs = model.directions()
+    d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
+    rel = pos_s[pair] - pos_b[pair]
+    hit = enters_cylinder(NumpyOps, (rel[:, 0], rel[:, 1], rel[:, 2]), d, np.inf, radius[pair], half[pair])
+    pair, ray = pair[hit], ray[hit]
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    if len(pair) == 0:
+        return empty
+    C = cylinder.n_cells
+    d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
+    cells, valid, _ = upright_wall_cells(cylinder, pos_s[pair], d, model.range)
+    rows = shooter_rows[pair]
+    p, c = pair[valid], cells[valid, 0]
+    own = seen(rows[valid], c)
+    cand = np.unique(p[own] * C + c[own])
+    if len(cand) == 0:
+        return empty
+    is_open = valid & open_rays.is_open(rows, ray)
+    keep = _distinct(cells) & is_open[:, None]
+    keys, blocked = np.unique((pair[:, None] * C + cells)[keep], return_counts=True)
+    blocked_here = np.zeros(len(cand), dtype=np.int64)
+    if len(keys):
+        at = np.minimum(np.searchsorted(keys, cand), len(keys) - 1)
+        match = keys[at] == cand
+        blocked_here[match] = blocked[at[match]]
+    cp, cc = cand // C, cand % C
+    lost = open_rays.open_count(shooter_rows[cp], cc) == blocked_here
+    return cp[lost], cc[lost]
+
+
+__all__ = ["OpenRays", "hidden_cells", "upright_wall_cells"]
