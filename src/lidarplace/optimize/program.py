@@ -1,9 +1,9 @@
 """The coverage MILP's matrices, with pairwise shadow terms for the modelled sensor pairs.
 
 Variables: ``x[r]`` binary, a sensor on (type, element) row r (r = type * n + element); ``sum x`` over
-a type's rows = its number of slots. Cells with identical visibility columns and weight are merged
-into groups g of weight W_g, except the cells of a modelled shadow set, which stay cells of their
-own. For each group, ``y[g, p]`` in [0, 1] (p = 1..k) stands for "at least p chosen sensors see it":
+a type's rows = its number of slots. Cells with identical visibility columns, weight and shadow
+signature (the modelled pairs whose shadow set holds the cell) are merged into groups g of weight
+W_g: their rows below are identical, so the merged program has the same optimum. For each group, ``y[g, p]`` in [0, 1] (p = 1..k) stands for "at least p chosen sensors see it":
 
     sum_p y[g, p] <= sum_{r sees g} x[r] - sum_r u[r, g]
     (or, where most rows see g, sum_p y[g, p] + sum_{r misses g} x[r] + sum_r u[r, g] <= k)
@@ -53,7 +53,7 @@ class Program:
     groups: int
     """Merged cell groups."""
     shadow_terms: int
-    """(pair, cell) shadow entries modelled."""
+    """(pair, cell group) shadow entries modelled."""
 
 
 def _columns(cache: CoverageCache, split: np.ndarray):
@@ -66,14 +66,30 @@ def _columns(cache: CoverageCache, split: np.ndarray):
     return vis, cache.cell_weight[cells], cells
 
 
-def _groups(cache: CoverageCache, split: np.ndarray):
-    """Cells merged by identical column and weight (a shadowed cell stays its own group).
+def _signatures(shadows, split: np.ndarray) -> np.ndarray:
+    """(len(split),) int64: one id per distinct set of modelled pairs whose shadow holds the cell, from 1."""
+    if len(split) == 0:
+        return np.zeros(0, dtype=np.int64)
+    cell = np.concatenate([c for _, _, c in shadows])
+    pair = np.concatenate([np.full(len(c), p) for p, (_, _, c) in enumerate(shadows)])
+    order = np.lexsort((pair, cell))
+    cell, pair = cell[order], pair[order]
+    bounds = np.flatnonzero(np.diff(cell)) + 1  # cells are the sorted split cells, each at least once
+    ids: dict[bytes, int] = {}
+    out = np.empty(len(split), dtype=np.int64)
+    for m, members in enumerate(np.split(pair, bounds)):
+        out[m] = ids.setdefault(members.tobytes(), len(ids) + 1)
+    return out
+
+
+def _groups(cache: CoverageCache, split: np.ndarray, shadows=()):
+    """Cells merged by identical column, weight and shadow signature.
 
     Returns the cells (m,), the group of each (m,), the group weights (g,) and who sees each group (g, T n).
     """
     vis, bit_weight, cells = _columns(cache, split)
     own = np.zeros(len(cells), dtype=np.int64)
-    own[np.searchsorted(cells, split)] = np.arange(1, len(split) + 1)
+    own[np.searchsorted(cells, split)] = _signatures(shadows, split)
     weight_class = np.unique(bit_weight, return_inverse=True)[1].reshape(-1)
     cols = np.packbits(vis.T, axis=1)
     keyed = np.concatenate([weight_class[:, None].astype(np.int64), own[:, None], cols.astype(np.int64)], axis=1)
@@ -84,7 +100,9 @@ def _groups(cache: CoverageCache, split: np.ndarray):
 
 
 def _shadow_entries(shadows, cells: np.ndarray, inverse: np.ndarray, g: int):
-    """Per shadow entry (pair, cell): its pair and its u variable; the u variables' (row * g + group) keys."""
+    """Per shadow entry (pair, group): its pair and its u variable; the u variables' (row * g + group) keys.
+
+    A pair's cells in one group give one entry (their rows would be the same)."""
     if not shadows:
         empty = np.zeros(0, np.int64)
         return empty, empty, empty
@@ -92,7 +110,9 @@ def _shadow_entries(shadows, cells: np.ndarray, inverse: np.ndarray, g: int):
     eg = np.concatenate([inverse[np.searchsorted(cells, c)] for _, _, c in shadows])
     ep = np.concatenate([np.full(len(c), p) for p, (_, _, c) in enumerate(shadows)])
     u_key, u_of_entry = np.unique(er * g + eg, return_inverse=True)
-    return ep, u_of_entry.reshape(-1), u_key
+    u_of_entry = u_of_entry.reshape(-1)
+    pair_u = np.unique(ep * len(u_key) + u_of_entry)
+    return pair_u // len(u_key), pair_u % len(u_key), u_key
 
 
 def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray]] = ()) -> Program:
@@ -105,7 +125,7 @@ def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray
     n_x = T * n
     shadows = [(a, b, np.asarray(c, dtype=np.int64)) for a, b, c in shadows if len(c)]
     split = np.unique(np.concatenate([c for _, _, c in shadows])) if shadows else np.zeros(0, np.int64)
-    cells, inverse, group_weight, G = _groups(cache, split)
+    cells, inverse, group_weight, G = _groups(cache, split, shadows)
     g = len(group_weight)
     marg = cache.marginal
     concave = bool(np.all(np.diff(marg) <= 1e-15) and np.all(marg >= 0))
