@@ -8,7 +8,8 @@ import pytest
 
 from lidarplace.occupancy import wall_hits
 from lidarplace.optimize import BodyCache, CoverageCache, SearchSpace, SpaceConfig, full_evaluator
-from lidarplace.optimize.shadow_grid import upright_wall_cells
+from lidarplace.optimize.shadow import wall_cells
+from lidarplace.optimize.shadow_grid import grid_wall_cells, upright_wall_cells
 from lidarplace.vehicle import Vehicle
 
 
@@ -37,6 +38,31 @@ def test_wall_cells_are_the_evaluators_cells(patch):
     assert np.array_equal(valid, valid_ref) and valid.sum() > 1000
     assert np.array_equal(cells[valid, 0], cell_ref[valid])
     assert np.allclose(t[valid], t_ref[valid], rtol=0, atol=1e-9)
+    by_column, valid_c, t_c = grid_wall_cells(cache.cylinder, model, space.mount(0).position)
+    assert np.array_equal(valid_c, valid_ref) and np.array_equal(by_column[valid], cells[valid])
+    assert np.allclose(t_c[valid], t_ref[valid], rtol=0, atol=1e-9)
+
+
+def test_open_ray_table_counts_what_the_caster_leaves_open(patch):
+    space, cache, ev = patch
+    bc = BodyCache(cache, ev.caster)
+    model = space.models[0]
+    rows = np.array([0, space.n // 2, space.n - 1])
+    table = bc.shadows.open_rays
+    table.ensure(rows)
+    rays = np.arange(model.n_rays)
+    for r in rows.tolist():
+        pos = np.broadcast_to(space.mount(r).position, (model.n_rays, 3))
+        cells, valid, t, d = wall_cells(model, cache.cylinder, pos, np.eye(3), rays)
+        open_ = valid.copy()
+        open_[valid] = ~ev.caster.occluded(pos[valid], d[valid], t[valid])
+        assert np.array_equal(table.is_open(np.full(model.n_rays, r), rays), open_)
+        assert 0 < open_.sum() < valid.sum()  # the box blocks some of the rays that meet the wall
+        expect = np.zeros(cache.cylinder.n_cells, dtype=np.int64)
+        for ray in np.flatnonzero(open_):
+            expect[np.unique(cells[ray])] += 1
+        got = table.open_count(np.full(cache.cylinder.n_cells, r), np.arange(cache.cylinder.n_cells))
+        assert np.array_equal(got, expect)
 
 
 def test_fast_shadows_equal_the_windowed_search(patch):

@@ -57,6 +57,40 @@ def upright_wall_cells(cylinder: Cylinder, pos: np.ndarray, d: tuple, max_range:
     return out, valid, t
 
 
+def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray):
+    """:func:`upright_wall_cells` of every ray of one upright sensor at ``pos`` (3,), column by column.
+
+    An upright ray's horizontal path depends on its azimuth only: the distance to the wall along
+    the ground, the hit's azimuth cell and its azimuth edges are found once per column, and only the
+    height once per ray. Returns cells (n_rays, 5) int64, valid (n_rays,) bool, t (n_rays,) metres.
+    """
+    el = np.deg2rad(model.elevation_angles())
+    az = np.deg2rad(model.azimuth_angles())
+    ux, uy = np.cos(az), np.sin(az)
+    px, py, pz = (float(v) for v in pos)
+    beta = px * ux + py * uy
+    ground = -beta + np.sqrt(np.maximum(beta * beta - (px * px + py * py - cylinder.radius ** 2), 0.0))
+    n_a, n_h = cylinder.shape
+    fa = np.mod(np.arctan2(py + ground * uy, px + ground * ux), 2 * np.pi) / (2 * np.pi) * n_a
+    ia = np.minimum(np.floor(fa).astype(np.int64), n_a - 1)
+    tol_a, tol_h = _EDGE / cylinder.radius / (2 * np.pi) * n_a, _EDGE / cylinder.height * n_h
+    t = ground[None, :] / np.cos(el)[:, None]
+    z = pz + ground[None, :] * np.tan(el)[:, None]
+    valid = (t > 0.0) & (t <= model.range) & (z >= 0.0) & (z < cylinder.height)
+    fh = np.where(valid, z, 0.0) / cylinder.height * n_h
+    ih = np.clip(np.floor(fh).astype(np.int64), 0, n_h - 1)
+    cell = ia[None, :] * n_h + ih
+    out = np.empty((*cell.shape, 5), dtype=np.int64)
+    out[..., 0] = cell
+    for col, side in ((1, -1), (3, 1)):
+        near_a = np.abs(fa - (np.floor(fa) + (side > 0))) < tol_a
+        out[..., col] = np.where(near_a[None, :], (np.mod(ia + side, n_a) * n_h)[None, :] + ih, cell)
+        other = ih + side
+        near_h = (np.abs(fh - (np.floor(fh) + (side > 0))) < tol_h) & (other >= 0) & (other < n_h)
+        out[..., col + 1] = np.where(near_h, ia[None, :] * n_h + other, cell)
+    return out.reshape(-1, 5), valid.reshape(-1), np.where(valid, t, 0.0).reshape(-1)
+
+
 def _distinct(cells: np.ndarray) -> np.ndarray:
     """(m, 5) cells -> (m, 5) bool: the first occurrence of each cell in its row (a ray counts once a cell)."""
     keep = np.ones(cells.shape, dtype=bool)
@@ -91,15 +125,15 @@ class OpenRays:
         model = self.model_of(int(rows[0]))
         dirs = model.directions()
         n_rays, C = model.n_rays, self.cylinder.n_cells
-        owner = np.repeat(np.arange(len(rows)), n_rays)
-        ray = np.tile(np.arange(n_rays), len(rows))
-        pos = self.positions[rows][owner]
-        d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
-        cells, valid, t = upright_wall_cells(self.cylinder, pos, d, model.range)
-        is_open = valid.copy()
-        at = np.flatnonzero(valid)
-        is_open[at] = ~self.caster.occluded(pos[at], dirs[ray[at]], t[at])
-        keep = _distinct(cells) & is_open[:, None]
+        tables = [grid_wall_cells(self.cylinder, model, self.positions[r]) for r in rows.tolist()]
+        valid = np.concatenate([v for _, v, _ in tables])
+        at = np.flatnonzero(valid)  # cast only the rays that meet the wall
+        owner, ray = at // n_rays, at % n_rays
+        cells = np.concatenate([c for c, _, _ in tables])[at]
+        t = np.concatenate([x for _, _, x in tables])[at]
+        is_open = np.zeros(len(rows) * n_rays, dtype=bool)
+        is_open[at] = ~self.caster.occluded(self.positions[rows][owner], dirs[ray], t)
+        keep = _distinct(cells) & is_open[at][:, None]
         counts = np.bincount((owner[:, None] * C + cells)[keep], minlength=len(rows) * C).reshape(len(rows), C)
         bits = np.packbits(is_open.reshape(len(rows), n_rays), axis=1, bitorder="little")
         for m, r in enumerate(rows.tolist()):
@@ -163,4 +197,4 @@ def hidden_cells(model: LidarModel, cylinder: Cylinder, open_rays: OpenRays, see
     return cp[lost], cc[lost]
 
 
-__all__ = ["OpenRays", "hidden_cells", "upright_wall_cells"]
+__all__ = ["OpenRays", "grid_wall_cells", "hidden_cells", "upright_wall_cells"]
