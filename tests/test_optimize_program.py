@@ -48,3 +48,18 @@ def test_program_with_a_sets_pairs_is_its_body_aware_score(patch):
         assert _value(bare, x) >= bc.score(x) - 1e-9
     assert merged == len(sets)  # cells of one shadow signature share their rows
     assert np.mean(cache.score_many(sets) - bc.score_many(sets) > 1e-6) > 0.5  # the bodies matter here
+
+
+def test_lp_relaxation_bound_holds_against_brute_force():
+    import itertools
+
+    from lidarplace.optimize import MILP
+    from lidarplace.optimize.milp import clique_cover
+
+    space = SearchSpace(Vehicle.box(), SpaceConfig(k=3, spacing=0.2, box=((-0.5, -0.3, 0.0), (0.3, 0.3, 3.0))))
+    cache = CoverageCache.build(space)
+    combos = np.array(list(itertools.combinations(range(space.n), 3)))
+    combos = combos[space.feasible(combos)]
+    best = cache.score_many(combos).max()
+    lp = MILP(space, 0, cache=cache)._lp_bound(clique_cover(space), 60.0)
+    assert best - 1e-9 <= lp < 1.0

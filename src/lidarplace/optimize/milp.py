@@ -54,6 +54,13 @@ class MILPConfig:
     """Solve rounds at most (body-aware: each models the incumbent's sensor pairs)."""
     neighbourhood: float = 0.0
     """Metres: also model the pairs of the elements this close to an incumbent's elements."""
+    lp_reserve: float = 0.3
+    """Share of the time limit kept, until a bound is known, for the LP relaxation's bound (the root of
+    a large program may not finish within the limit)."""
+    round_gap: float = 0.25
+    """Body-aware rounds before the last stop at this share of the gap still open (HiGHS's relative
+    gap): a round only needs an incumbent whose pairs to model and a bound, not the round's optimum.
+    0: every round to ``mip_rel_gap``."""
 
     def __post_init__(self) -> None:
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
@@ -141,13 +148,31 @@ class MILP(Optimizer):
 
     # --- solving -----------------------------------------------------------------------------
 
-    def _solve_once(self, prog: Program, extra_rows: list, time_left: float):
+    def _lp_bound(self, cliques: list, time_left: float) -> float | None:
+        """The LP relaxation's optimum of the program with the pairs modelled so far (a bound), or None."""
+        from scipy.optimize import Bounds, LinearConstraint, milp
+
+        prog = build_program(self.base, [(a, b, c) for (a, b), c in self._pairs.items()])
+        rows = [_clique_row(self.space, c, len(prog.c)) for c in cliques]
+        A = prog.rows if not rows else sp.vstack([prog.rows, *rows], format="csr")
+        lower = np.zeros(len(prog.c))
+        if self.forced is not None:
+            lower[self.space.slot_type[self.forced.slots] * self.space.n + self.forced.elements] = 1.0
+        res = milp(prog.c, constraints=[LinearConstraint(A, np.concatenate([prog.lower, np.full(len(rows), -np.inf)]),
+                                                         np.concatenate([prog.upper, np.ones(len(rows))]))],
+                   integrality=np.zeros(len(prog.c)), bounds=Bounds(lower, 1.0),
+                   options={"time_limit": max(time_left, 0.05), "presolve": self.config.presolve, "disp": False})
+        if res.status != 0 or res.fun is None:
+            return None
+        return -float(res.fun) / prog.scale + prog.constant
+
+    def _solve_once(self, prog: Program, extra_rows: list, time_left: float, gap: float | None = None):
         from scipy.optimize import Bounds, LinearConstraint, milp
 
         A = prog.rows if not extra_rows else sp.vstack([prog.rows, *extra_rows], format="csr")
         lo = np.concatenate([prog.lower, np.full(len(extra_rows), -np.inf)])
         hi = np.concatenate([prog.upper, np.ones(len(extra_rows))])
-        options = {"time_limit": max(time_left, 0.05), "mip_rel_gap": self.config.mip_rel_gap,
+        options = {"time_limit": max(time_left, 0.05), "mip_rel_gap": gap or self.config.mip_rel_gap,
                    "presolve": self.config.presolve, "disp": False}
         lower = np.zeros(len(prog.c))
         if self.forced is not None:  # kept sensors: x = 1 on their (type, element) rows
@@ -202,18 +227,18 @@ class MILP(Optimizer):
         near = self.space.within(self.space.anchor[row % n], radius)
         return near + (row // n) * n
 
-    def _round(self, cliques: list, time_left: float) -> tuple[np.ndarray | None, float | None, object]:
+    def _round(self, cliques: list, time_left: float, gap: float | None = None):
         """One solve with the pairs modelled so far: (answer or None, the bound or None, HiGHS's result)."""
         shadows = [(a, b, c) for (a, b), c in self._pairs.items()]
         prog = build_program(self.base, shadows)
         rows = [_clique_row(self.space, c, len(prog.c)) for c in cliques]
-        res = self._solve_once(prog, rows, time_left)
+        res = self._solve_once(prog, rows, time_left, gap)
         upper = None
         dual = getattr(res, "mip_dual_bound", None)
         if dual is not None and np.isfinite(dual):
             upper = -float(dual) / prog.scale + prog.constant
-        elif res.status == 0 and res.x is not None:
-            upper = -float(res.fun) / prog.scale + prog.constant
+        elif res.status == 0 and res.x is not None and (gap or 0.0) <= self.config.mip_rel_gap:
+            upper = -float(res.fun) / prog.scale + prog.constant  # solved to mip_rel_gap: the optimum
         answer = None
         if res.x is not None:
             answer = self._decode(prog, res.x)
@@ -226,24 +251,32 @@ class MILP(Optimizer):
                       "shadow_terms": prog.shadow_terms}
         return answer, upper, res
 
+    def _round_gap(self, upper: float, best_full: float, final: bool) -> float:
+        """HiGHS's relative gap for the next body-aware round: a share of the gap still open."""
+        cfg = self.config
+        if final or cfg.round_gap <= 0 or not self.body or not math.isfinite(best_full):
+            return cfg.mip_rel_gap
+        reference = upper if math.isfinite(upper) else 1.0
+        return max(cfg.mip_rel_gap, cfg.round_gap * max(reference - best_full, 0.0) / max(reference, 1e-12))
+
     def solve(self) -> np.ndarray:
         """Solve round by round within the time limit; returns the answer (k,) and fills ``bound``."""
         t0 = time.perf_counter()
-        cfg, space = self.config, self.space
-        cliques = clique_cover(space)
+        cfg = self.config
+        cliques = clique_cover(self.space)
         if self.body:
             self._model_pairs([x for x, _ in self.known])
-        best_full, best_set = -math.inf, None
-        for x, f in self.known:
-            if f > best_full:
-                best_full, best_set = f, x
+        best_full, best_set = max(((f, x) for x, f in self.known), key=lambda p: p[0], default=(-math.inf, None))
         own_full, own_set = -math.inf, None
         upper, rounds, status, tol = math.inf, 0, "time limit", max(cfg.mip_rel_gap, 1e-9)
+        final = False  # the last round runs to mip_rel_gap
         while rounds < (cfg.rounds if self.body else 1):
             left = cfg.time_limit - (time.perf_counter() - t0)
             if left <= 0.05:
                 break
-            answer, bound, res = self._round(cliques, left)
+            gap = self._round_gap(upper, best_full, final)
+            reserve = cfg.lp_reserve * cfg.time_limit if not math.isfinite(upper) else 0.0
+            answer, bound, res = self._round(cliques, max(left - reserve, 0.05), gap)
             rounds += 1
             if bound is not None:
                 upper = min(upper, bound)
@@ -260,8 +293,24 @@ class MILP(Optimizer):
                 status = "time limit" if res.status == 1 else ("optimal" if res.status == 0 else f"HiGHS: {res.message}")
                 break
             if self._model_pairs([answer]) == 0:
+                if gap > cfg.mip_rel_gap and not final:
+                    final = True  # a loose round's incumbent was modelled already: solve it to the end
+                    continue
                 status = "bound not met: joint shadows"  # the incumbent's pairs are modelled already
                 break
+            final = False
+        left = cfg.time_limit - (time.perf_counter() - t0)
+        if not math.isfinite(upper) and left > 0.05:  # no bound from branch and bound: the LP relaxation's
+            lp = self._lp_bound(cliques, left)
+            if lp is not None:
+                upper, status = lp, status + ", LP bound"
+        own_set, own_full, best_full, status = self._fallback(own_set, own_full, best_set, best_full, status)
+        self._record(upper, best_full, own_full, status, rounds, len(cliques), tol, time.perf_counter() - t0)
+        return own_set
+
+    def _fallback(self, own_set, own_full, best_set, best_full, status):
+        """Without an answer of its own: the best known one (kept sensors) or greedy's."""
+        cfg, space = self.config, self.space
         if own_set is None and self.forced is not None and best_set is not None:
             log.warning("MILP found no answer within %.1f s: reporting the best known one with the MILP bound", cfg.time_limit)
             own_set, own_full = np.asarray(best_set, dtype=np.int64), best_full
@@ -272,6 +321,9 @@ class MILP(Optimizer):
             own_full = float(self.full_score(own_set))
             best_full = max(best_full, own_full)
             status += ", greedy answer"
+        return own_set, own_full, best_full, status
+
+    def _record(self, upper, best_full, own_full, status, rounds, n_cliques, tol, seconds) -> None:
         raw = None if upper == math.inf else upper
         if raw is not None and raw < best_full - 1e-9:
             log.warning("MILP bound %.6f below a known full score %.6f: reported as the score", raw, best_full)
@@ -280,9 +332,8 @@ class MILP(Optimizer):
         self.bound = {"upper": upper, "upper_solver": raw, "objective": "full" if self.body else "cached",
                       "optimal": bool(gap is not None and gap <= tol), "status": status, "gap": gap,
                       "best_known": best_full, "answer_full": own_full, "rounds": rounds,
-                      "pairs_modelled": len(self._pairs), "separation_cliques": len(cliques), **self.stats,
-                      "seconds": time.perf_counter() - t0}
-        return own_set
+                      "pairs_modelled": len(self._pairs), "separation_cliques": n_cliques, **self.stats,
+                      "seconds": seconds}
 
     def extra(self) -> dict:
         return {"bound": dict(self.bound)}
