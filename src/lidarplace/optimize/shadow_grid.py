@@ -27,7 +27,7 @@ _EDGE = 1e-4
 """Metres on the wall: a hit this close to a cell edge counts for both cells (as in :mod:`.shadow`)."""
 
 _SHOOTER_BATCH = 8
-"""Shooters whose rays are tabled at once (bounds memory: about 100 bytes a ray)."""
+"""Shooters tabled at once (one cast against the vehicle for all their rays)."""
 
 
 def upright_wall_cells(cylinder: Cylinder, pos: np.ndarray, d: tuple, max_range: float):
@@ -92,10 +92,12 @@ def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray):
 
 
 def _distinct(cells: np.ndarray) -> np.ndarray:
-    """(m, 5) cells -> (m, 5) bool: the first occurrence of each cell in its row (a ray counts once a cell)."""
-    keep = np.ones(cells.shape, dtype=bool)
-    for v in range(1, cells.shape[1]):
-        keep[:, v] = np.all(cells[:, v:v + 1] != cells[:, :v], axis=1)
+    """(m, 5) cells -> (m, 5) bool: the first occurrence of each cell in its row (a ray counts once a cell).
+
+    An entry is its own cell again or a neighbour across one edge, and the four neighbours differ
+    from each other on a wall of more than two cells each way: so an entry is new unless it is the own cell."""
+    keep = cells != cells[:, :1]
+    keep[:, 0] = True
     return keep
 
 
@@ -124,21 +126,22 @@ class OpenRays:
     def _table(self, rows: np.ndarray) -> None:
         model = self.model_of(int(rows[0]))
         dirs = model.directions()
-        n_rays, C = model.n_rays, self.cylinder.n_cells
-        tables = [grid_wall_cells(self.cylinder, model, self.positions[r]) for r in rows.tolist()]
-        valid = np.concatenate([v for _, v, _ in tables])
-        at = np.flatnonzero(valid)  # cast only the rays that meet the wall
-        owner, ray = at // n_rays, at % n_rays
-        cells = np.concatenate([c for c, _, _ in tables])[at]
-        t = np.concatenate([x for _, _, x in tables])[at]
-        is_open = np.zeros(len(rows) * n_rays, dtype=bool)
-        is_open[at] = ~self.caster.occluded(self.positions[rows][owner], dirs[ray], t)
-        keep = _distinct(cells) & is_open[at][:, None]
-        counts = np.bincount((owner[:, None] * C + cells)[keep], minlength=len(rows) * C).reshape(len(rows), C)
-        bits = np.packbits(is_open.reshape(len(rows), n_rays), axis=1, bitorder="little")
-        for m, r in enumerate(rows.tolist()):
-            self._bits[r] = bits[m]
-            self._count[r] = counts[m].astype(np.int32)
+        C = self.cylinder.n_cells
+        grids = [grid_wall_cells(self.cylinder, model, self.positions[r]) for r in rows.tolist()]
+        at = [np.flatnonzero(valid) for _, valid, _ in grids]  # cast only the rays that meet the wall
+        pos = np.repeat(self.positions[rows], [len(a) for a in at], axis=0)
+        ray = np.concatenate(at)
+        t = np.concatenate([g[2][a] for g, a in zip(grids, at)])
+        blocked = np.split(self.caster.occluded(pos, dirs[ray], t), np.cumsum([len(a) for a in at])[:-1])
+        for r, (cells, _, _), a, b in zip(rows.tolist(), grids, at, blocked):  # one cast for the batch
+            is_open = np.zeros(model.n_rays, dtype=bool)
+            is_open[a] = ~b
+            cells = cells[is_open]
+            counts = np.bincount(cells[:, 0], minlength=C)
+            for v in range(1, cells.shape[1]):
+                counts += np.bincount(cells[:, v][cells[:, v] != cells[:, 0]], minlength=C)
+            self._bits[r] = np.packbits(is_open, bitorder="little")
+            self._count[r] = counts.astype(np.int32)
 
     def is_open(self, rows: np.ndarray, rays: np.ndarray) -> np.ndarray:
         """(m,) bool: whether ray ``rays[i]`` of shooter ``rows[i]`` is open (rows tabled)."""
