@@ -82,6 +82,29 @@ def _certified(report, label: str, vehicle: Vehicle, methods=("greedy", "milp"),
     report(f"{label}: pair shadow sets computed ({result['cache']['pairs_computed']})", result["cache"]["pair_seconds"], "s")
 
 
+def _pair_rate(report, label: str, vehicle: Vehicle, shooters: int = 20, per_shooter: int = 40) -> None:
+    """Pair shadow sets a second: the open-ray tables (the default) beside the windowed search, same pairs."""
+    from lidarplace.optimize import BodyCache, full_evaluator
+
+    space = SearchSpace(vehicle, SpaceConfig(k=4))
+    cache = CoverageCache.build(space)
+    ev = full_evaluator(space, cache)
+    rng = np.random.default_rng(0)
+    a = np.repeat(rng.integers(0, space.n, shooters), per_shooter)
+    b = rng.integers(0, space.n, len(a))
+    keys = (a * space.n + b)[a != b]
+    seconds = {}
+    for name, fast in (("open-ray tables", True), ("windowed search", False)):
+        body = BodyCache(cache, ev.caster)
+        body.shadows.fast = fast
+        t0 = time.perf_counter()
+        body.shadows.ids(keys)
+        seconds[name] = time.perf_counter() - t0
+        report(f"{label}: pair shadows, {name} ({shooters} shooters x {per_shooter}, tables included)",
+               seconds[name] / len(keys) * 1e3, "ms/pair")
+    report(f"{label}: pair shadows, windowed / open-ray tables", seconds["windowed search"] / seconds["open-ray tables"], "x")
+
+
 def _joint_shadows(report, label: str, vehicle: Vehicle, sets: int = 100, k: int = 4) -> None:
     """How often a cell is hidden by two bodies together but by neither alone, on random placements."""
     from lidarplace.optimize import BodyCache, full_evaluator, joint_shadows
@@ -133,6 +156,7 @@ def run(report) -> None:
             m = import_mesh(root / mkz["path"], scale=float(mkz["scale_to_m"]), up=mkz["up_axis"],
                             forward="+" + mkz["length_axis"])
             _joint_shadows(report, "MKZ body", m)
+            _pair_rate(report, "MKZ body", m)
             _certified(report, f"MKZ body ({len(m.faces)} tri)", m)
     else:
         _certified(report, f"ellipsoid car ({len(car.faces)} tri)", car)
