@@ -103,6 +103,11 @@ def _clique_row(space: SearchSpace, clique: np.ndarray, n_cols: int) -> sp.csr_m
     return sp.csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), dtype=np.int64), cols)), shape=(1, n_cols))
 
 
+def _informative(upper: float) -> bool:
+    """Whether a bound says more than that a score is at most 1 (the root of a stopped solve may give 1)."""
+    return math.isfinite(upper) and upper < 1.0 - 1e-9
+
+
 class MILP(Optimizer):
     """Exact optimum on the candidate set (or answer, bound and gap at the time limit).
 
@@ -275,7 +280,7 @@ class MILP(Optimizer):
             if left <= 0.05:
                 break
             gap = self._round_gap(upper, best_full, final)
-            reserve = cfg.lp_reserve * cfg.time_limit if not math.isfinite(upper) else 0.0
+            reserve = cfg.lp_reserve * cfg.time_limit if not _informative(upper) else 0.0
             answer, bound, res = self._round(cliques, max(left - reserve, 0.05), gap)
             rounds += 1
             if bound is not None:
@@ -300,9 +305,9 @@ class MILP(Optimizer):
                 break
             final = False
         left = cfg.time_limit - (time.perf_counter() - t0)
-        if not math.isfinite(upper) and left > 0.05:  # no bound from branch and bound: the LP relaxation's
+        if not _informative(upper) and left > 0.05:  # no bound from branch and bound: the LP relaxation's
             lp = self._lp_bound(cliques, left)
-            if lp is not None:
+            if lp is not None and lp < upper:
                 upper, status = lp, status + ", LP bound"
         own_set, own_full, best_full, status = self._fallback(own_set, own_full, best_set, best_full, status)
         self._record(upper, best_full, own_full, status, rounds, len(cliques), tol, time.perf_counter() - t0)
