@@ -57,7 +57,13 @@ def upright_wall_cells(cylinder: Cylinder, pos: np.ndarray, d: tuple, max_range:
     return out, valid, t
 
 
-def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray):
+_TABLE_EDGE = _EDGE * (1 + 1e-6)
+"""The open-ray tables' edge band, a hair wider than the pairs' (:func:`upright_wall_cells`): the two
+compute a hit in different orders, and a ray the pair counts in a cell must be in the table's count
+too (a table-only count only keeps a cell open: the shadow errs towards too few cells)."""
+
+
+def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray, edge: float = _TABLE_EDGE):
     """:func:`upright_wall_cells` of every ray of one upright sensor at ``pos`` (3,), column by column.
 
     An upright ray's horizontal path depends on its azimuth only: the distance to the wall along
@@ -73,7 +79,7 @@ def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray):
     n_a, n_h = cylinder.shape
     fa = np.mod(np.arctan2(py + ground * uy, px + ground * ux), 2 * np.pi) / (2 * np.pi) * n_a
     ia = np.minimum(np.floor(fa).astype(np.int64), n_a - 1)
-    tol_a, tol_h = _EDGE / cylinder.radius / (2 * np.pi) * n_a, _EDGE / cylinder.height * n_h
+    tol_a, tol_h = edge / cylinder.radius / (2 * np.pi) * n_a, edge / cylinder.height * n_h
     t = ground[None, :] / np.cos(el)[:, None]
     z = pz + ground[None, :] * np.tan(el)[:, None]
     valid = (t > 0.0) & (t <= model.range) & (z >= 0.0) & (z < cylinder.height)
