@@ -13,7 +13,6 @@ these, so a resumed run continues exactly as an uninterrupted one would.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import logging
@@ -31,6 +30,7 @@ from .buffer import ReplayBuffer
 from .config import DDPGConfig
 from .networks import build_networks, invert_gradients
 from .noise import make_noise
+from .runtime import fused_adam, load_adam_state, torch_runtime
 
 log = logging.getLogger(__name__)
 
@@ -44,25 +44,8 @@ Callback = Callable[["DDPG", dict], "bool | None"]
 returning False stops learning."""
 
 
-@contextlib.contextmanager
-def _torch_runtime(threads: int):
-    """Deterministic algorithms and a thread count for the block, restored afterwards."""
-    import torch.utils.deterministic as tud
-
-    old_threads = torch.get_num_threads()
-    old_det = torch.are_deterministic_algorithms_enabled()
-    old_fill = tud.fill_uninitialized_memory
-    torch.set_num_threads(threads)
-    torch.use_deterministic_algorithms(True)
-    # Filling every new tensor with NaN (the deterministic mode's default) doubles a small update's
-    # cost and buys nothing here: no kernel we use reads memory it did not write.
-    tud.fill_uninitialized_memory = False
-    try:
-        yield
-    finally:
-        tud.fill_uninitialized_memory = old_fill
-        torch.use_deterministic_algorithms(old_det)
-        torch.set_num_threads(old_threads)
+_torch_runtime = torch_runtime
+"""The old name (rl.rollouts uses it)."""
 
 
 def _rng_state(rng: np.random.Generator) -> str:
@@ -107,12 +90,12 @@ class DDPG:
     def _optimizers(self) -> tuple:
         if self._opts is None:
             c = self.config
-            actor = torch.optim.Adam(list(self.nets.actor_parameters()), lr=c.actor_lr, eps=c.actor_eps)
-            critic = torch.optim.Adam(list(self.nets.critic_parameters()), lr=c.critic_lr, eps=c.critic_eps,
-                                      weight_decay=c.critic_weight_decay)
+            actor = fused_adam(self.nets.actor_parameters(), lr=c.actor_lr, eps=c.actor_eps)
+            critic = fused_adam(self.nets.critic_parameters(), lr=c.critic_lr, eps=c.critic_eps,
+                                weight_decay=c.critic_weight_decay)
             if self._opt_states is not None:
-                actor.load_state_dict(self._opt_states[0])
-                critic.load_state_dict(self._opt_states[1])
+                load_adam_state(actor, self._opt_states[0])
+                load_adam_state(critic, self._opt_states[1])
                 self._opt_states = None
             self._opts = (actor, critic)
         return self._opts
@@ -236,7 +219,7 @@ class DDPG:
             if self._env_rng_state is not None:
                 _set_rng_state(base.np_random, self._env_rng_state)
         obs = None
-        with _torch_runtime(c.torch_threads):
+        with torch_runtime(c.torch_threads, self.nets):
             while self.steps < steps:
                 t0 = time.perf_counter()
                 if obs is None:
