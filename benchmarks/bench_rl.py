@@ -94,15 +94,37 @@ def run(report) -> None:
 
 def _original_update(report, rng) -> None:
     """One gradient update of ``--preset original``'s networks (129 M weights, batch 32, 6,000 points):
-    what sets the preset's training time (its 1,000 steps are ~970 updates)."""
+    what sets the preset's training time (its 1,000 steps are ~970 updates); beside it the same
+    update as it ran before rl/runtime.py (torch's default Adam loop, each large gradient a fresh mmap)."""
+    import resource
+
+    import torch
+
     from lidarplace.rl.config import ORIGINAL, DDPGConfig
-    from lidarplace.rl.ddpg import DDPG, _torch_runtime
+    from lidarplace.rl.ddpg import DDPG
+    from lidarplace.rl.runtime import torch_runtime
 
     cfg = DDPGConfig(**ORIGINAL)
     agent = DDPG(cfg)
     for _ in range(64):
         agent.buffer.add(rng.normal(size=(cfg.n_points, 3)).astype(np.float32), rng.uniform(-1, 1, (cfg.k, 3)), rng.random())
-    with _torch_runtime(cfg.torch_threads):
-        t = median_time(agent.update, repeat=3, warmup=1)
+
+    def cpu_seconds() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    def timed(heap_for) -> tuple[float, float]:
+        with torch_runtime(cfg.torch_threads, heap_for):
+            c0 = cpu_seconds()
+            t = median_time(agent.update, repeat=3, warmup=1)
+            return t, (cpu_seconds() - c0) / 4
+
+    t, cpu = timed(agent.nets)
+    agent._opts = (torch.optim.Adam(list(agent.nets.actor_parameters()), lr=cfg.actor_lr, eps=cfg.actor_eps),
+                   torch.optim.Adam(list(agent.nets.critic_parameters()), lr=cfg.critic_lr, eps=cfg.critic_eps))
+    before, before_cpu = timed(None)
     report("gradient update, --preset original (129 M weights, batch 32, 6000 pts), s", t, "s")
+    report("  its CPU seconds (both threads)", cpu, "s")
+    report("  before (default Adam loop, fresh mmaps) / now, wall", before / t, "x")
+    report("  before / now, CPU seconds", before_cpu / cpu, "x")
     report("projected --preset original, 1,000 steps, minutes", (1000 - cfg.learning_starts) * t / 60, "min")

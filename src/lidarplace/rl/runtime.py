@@ -1,20 +1,26 @@
 """How learning uses the CPU: threads, deterministic kernels, the allocator and Adam's kernel.
 
-None of this changes what is computed, only how fast. Measured on one update of the original's
-networks (``--preset original``: 129 M float32 weights, batch 32; 2 cores shared with other work),
-before these settings: 2.5-2.9 s an update once warm, 7-9 s for the first ones:
+None of this changes what is computed, only how fast. One update of the original's networks
+(``--preset original``: 129 M float32 weights, batch 32), CPU seconds per update, one thread,
+measured one after the other on the shared 2-core machine at a load of 15-16 (wall times were
+10x these): torch's default Adam 1.58 s (340,000 page faults), the fused Adam 0.80 s (112,000),
+the fused Adam and the heap policy 0.55 s (none). ``python -m benchmarks.run rl`` measures the
+update and the old one side by side:
 
 * Adam: torch's default on the CPU is a Python loop over the parameters with about six passes
-  over each tensor (and temporaries as large as the tensor); the fused kernel does one pass, the
-  same arithmetic (``tests/test_rl_ddpg.py`` checks it against the default step). 1.2 s -> 0.5 s an
-  update; what is left is memory bandwidth (7 tensors' worth of 129 M floats read or written).
+  over each tensor and temporaries as large as the tensor; the fused kernel does one pass with the
+  same arithmetic (``tests/test_rl_runtime.py`` checks it against the default loop and against a
+  NumPy Adam). What is left is memory bandwidth: 7 tensors' worth of 129 M floats read or written.
 * The allocator: glibc serves every block over 32 MB from a fresh mmap and returns it when freed,
-  so each update's new gradient of a large layer (the critic's 18,000 x 4,096, 295 MB) is
-  page-faulted and zeroed by the kernel again: 110,000 page faults and 0.2-0.3 s of an update.
-  While learning with such layers, blocks come from the heap and freed memory stays there for
-  the next update (restored afterwards; glibc only, elsewhere nothing changes).
-* Threads: 2 (``DDPGConfig.torch_threads``). A big update's matrix products and Adam are
-  long, bandwidth-bound parallel loops, so a second thread helps even on a shared machine.
+  so each update's new gradient of a large layer (the critic's 18,000 x 4,096: 295 MB) is
+  page-faulted and zeroed by the kernel again. While learning with such layers, blocks come from
+  the heap and freed memory stays there for the next update (restored afterwards; glibc only,
+  elsewhere nothing changes). Networks without such a layer (our defaults) are left alone.
+* Threads: ``DDPGConfig.torch_threads`` (2). With OpenMP's passive waiting (set in
+  ``lidarplace/__init__.py``) a second thread cost the same CPU time per update as one (0.59 s
+  against 0.51-0.57 s) and was as fast in wall time under a load of 8-9 (1.6-1.9 s against
+  1.5-1.6 s), so the default stays; a quiet machine gains from the second core. The count is part
+  of the run's config, since a matrix product's rounding may depend on it.
 """
 
 from __future__ import annotations
