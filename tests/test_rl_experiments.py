@@ -146,6 +146,9 @@ def test_table_4_1_gains_the_original_rows_and_derives_its_claims(table_run, ori
     assert result["corner_score"] == pytest.approx(lp.evaluate("box", corners).score, abs=1e-12)
     assert f"{result['corner_score']:.5f}" in md
     assert result["tables"][0]["header"][0] == "trained on"
+    # every row names the run its number comes from: the optimizers' rows this experiment's folder
+    optimizer_rows = [row for row in result["tables"][0]["rows"] if row[0].startswith("optimizer")]
+    assert optimizer_rows and all(row[-1] == str(table_run) for row in optimizer_rows)
 
 
 def test_experiment_figures_show_their_tables(table_run):

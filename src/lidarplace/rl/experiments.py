@@ -196,7 +196,7 @@ def table_4_1(out: str | Path, steps: int = 10_000, runs: dict | None = None, ev
                      _fmt_original(row["original"]), row["trained_steps"], row["run"] or "—"])
     for method, r in best["methods"].items():
         body.append([f"optimizer {method} (roof candidates, {best['candidates']})", f"{r['score']:.3f}",
-                     "yes" if on_corners(_mounts(r["mounts"])) else "no", "—", "—", "—"])
+                     "yes" if on_corners(_mounts(r["mounts"])) else "no", "—", "—", str(out)])  # run here
     table = {"title": "Table 4.1: the test box, k = 4",
              "header": ["trained on", "ours", "on the corners", "original", "steps", "run"], "rows": body,
              "notes": [f"%LO_4 of the one-pass placement, {evaluations} evaluations each (fresh surface points), beside the original.",
