@@ -298,6 +298,7 @@ def _print_place(data: dict) -> None:
 
 @app.command()
 def experiment(
+    ctx: typer.Context,
     name: Annotated[str, typer.Argument(help="table-4-1 (the test box, k = 4), holdout (held-out vehicles, Fig. 4.6), sensitivity (configurations x k, Fig. 4.1) or berens (Berens et al. on vehicle.audi.etron, 4.3).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the tables (Markdown, JSON), the figure and the training runs.")],
     steps: Annotated[int, typer.Option(help="Training steps of each policy the experiment trains itself.")] = 10_000,
@@ -321,6 +322,9 @@ def experiment(
                                                          "greedy,milp for holdout; ga,greedy,milp for berens).")] = None,
     refine: Annotated[bool, typer.Option("--refine/--no-refine", help="holdout, berens: also the refined placements.")] = True,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Agent hyperparameter NAME=VALUE of the policies the experiment trains; repeatable.")] = None,
+    leave_one_class_out: Annotated[bool, typer.Option("--leave-one-class-out", help="holdout: train without each class (library body style, manifest class) and test on it; --vehicles default library,../shared/vehicles, --steps per class.")] = False,
+    classes: Annotated[Optional[str], typer.Option(help="holdout --leave-one-class-out: the classes, comma-separated (default: every class of --vehicles).")] = None,
+    best_cache: Annotated[Optional[Path], typer.Option(help="holdout --leave-one-class-out: JSON cache of the optimizers' best per vehicle (default OUT/optimizers-best.json).")] = None,
     seed: SeedOpt = 0,
     json_out: JsonOpt = False,
     no_progress: NoProgressOpt = False,
@@ -344,6 +348,9 @@ def experiment(
     budget = {} if optimizer_budget is None else {"optimizer_budget": optimizer_budget}
     agent_changes = DDPGConfig.parse_changes(set_ or [])
     progress = not no_progress
+    if leave_one_class_out:  # its own loop of training runs (lidarplace.rl.loco)
+        _loco_experiment(ctx, name, out, steps, vehicles, classes, best_cache, seed, json_out, progress)
+        return
     with run_folder(out, command_line()):
         result = _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, original_run,
                                  original_our_budget_run, rows, evaluations, vehicles, vehicle, extra, config, ks,
@@ -355,6 +362,24 @@ def experiment(
         return
     console().print(result["markdown"])
     console().print(f"figure: {figure}")
+
+
+def _loco_experiment(ctx, name, out, steps, vehicles, classes, best_cache, seed, json_out, progress) -> None:
+    from ..errors import InputError
+    from ..rl.loco import LOCO_VEHICLES, loco
+    from ..runio import to_json
+    from .common import command_line, run_folder
+
+    if name != "holdout":
+        raise InputError("--leave-one-class-out is a mode of the holdout experiment")
+    with run_folder(out, command_line()):
+        result = loco(out, classes=None if classes is None else classes.split(","),
+                      vehicles=vehicles if _given(ctx, "vehicles") else LOCO_VEHICLES,
+                      steps=steps, seed=seed, cache_path=best_cache, progress=progress)
+    if json_out:
+        typer.echo(to_json(result))
+        return
+    console().print(result["markdown"])
 
 
 EXPERIMENTS = ("table-4-1", "holdout", "sensitivity", "berens")

@@ -96,6 +96,9 @@ class TrainConfig:
     """Which settings the run started from: default (ours) or original (the original's code, see config.py)."""
     init: str | None = None
     """A policy or run (``--init``) whose actor, critic and targets a new run starts from (None: fresh weights)."""
+    leave_out_class: str | None = None
+    """Hold out every vehicle of this class (``lidarplace.rl.classes``: library body style or
+    manifest.csv class) instead of the ``holdout`` fraction (None: the fraction's seeded split)."""
 
     def __post_init__(self) -> None:
         if self.steps < 1:
@@ -129,7 +132,8 @@ class TrainConfig:
                 "checkpoint_every": self.checkpoint_every, "eval_every": self.eval_every,
                 "eval_vehicles": self.eval_vehicles, "keep": self.keep, "scan_points": self.scan_points,
                 "point_lift": self.point_lift, "preset": self.preset, "init": self.init,
-                **({"workers": self.workers} if self.workers > 1 else {})}
+                **({"workers": self.workers} if self.workers > 1 else {}),
+                **({"leave_out_class": self.leave_out_class} if self.leave_out_class else {})}
 
     def same_run(self) -> dict:
         """The settings a resumed run must share with the original (steps may grow)."""
@@ -233,7 +237,12 @@ def train(out_dir: str | Path, cfg: TrainConfig, progress: bool = True,
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / "checkpoint.pt"
     specs = resolve_vehicles(cfg.vehicles)
-    train_specs, held_specs = split_holdout(specs, cfg.holdout, cfg.agent.seed)
+    if cfg.leave_out_class:
+        from .classes import split_class
+
+        train_specs, held_specs = split_class(specs, cfg.leave_out_class)
+    else:
+        train_specs, held_specs = split_holdout(specs, cfg.holdout, cfg.agent.seed)
     train_specs += augment_specs(train_specs, cfg.augment, cfg.agent.seed)
     config = {"command": "train", **cfg.to_dict(), "train_vehicles": [s.to_dict() for s in train_specs],
               "holdout_vehicles": [s.to_dict() for s in held_specs]}
