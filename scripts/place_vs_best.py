@@ -2,7 +2,7 @@
 
 Run from the repository root (the shared meshes at ../shared/vehicles):
 
-    nice -n 10 python scripts/place_vs_best.py --samples 1,8 --seeds 0,1,2 --out docs/experiments/place-vs-best.json
+    nice -n 10 python scripts/place_vs_best.py --modes one-pass,8,polish --seeds 0,1,2 --out docs/experiments/place-vs-best.json
 
 Vehicles: the rows of docs/experiments/holdout.json (the library's held-out third and the shared
 meshes) unless --vehicles is given. The optimizers' best per vehicle comes from the cache
@@ -27,7 +27,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", default="default")
     ap.add_argument("--k", type=int, default=4)
-    ap.add_argument("--samples", default="1", help="comma-separated sample counts (1: one pass)")
+    ap.add_argument("--modes", default="one-pass,polish",
+                    help="comma-separated: one-pass, N (N samples), polish (one pass + polish), N+polish")
     ap.add_argument("--seeds", default="0", help="comma-separated place seeds")
     ap.add_argument("--vehicles", default=None, help="resolve_vehicles text (default: holdout.json's rows)")
     ap.add_argument("--holdout", default="docs/experiments/holdout.json")
@@ -49,19 +50,23 @@ def main(argv=None) -> int:
         specs = [by_spec.get(r["spec"], VehicleSpec(r["spec"])) for r in rows]
         groups, labels = [r["group"] for r in rows], [r["vehicle"] for r in rows]
     seeds = [int(s) for s in args.seeds.split(",")]
-    result = {"policy": args.policy, "k": args.k, "seeds": seeds, "settings": settings.key(), "by_samples": {}}
-    for samples in (int(s) for s in args.samples.split(",")):
-        def show(row, samples=samples):
-            print(f"samples={samples:2d} {row['vehicle']:34s} best {row['best']:.4f}  ratio seed0 {row['ratio_seed0']:.3f}  "
+    result = {"policy": args.policy, "k": args.k, "seeds": seeds, "settings": settings.key(), "by_mode": {}}
+    for mode in args.modes.split(","):
+        samples = 1 if mode in ("one-pass", "polish") else int(mode.split("+")[0])
+        polish = mode.endswith("polish")
+
+        def show(row, mode=mode):
+            print(f"{mode:9s} {row['vehicle']:34s} best {row['best']:.4f}  ratio seed0 {row['ratio_seed0']:.3f}  "
                   f"min {row['ratio_min']:.3f}  one-pass min {row['one_pass_ratio_min']:.3f}  extra {row['extra_ms_max']:.0f} ms",
                   flush=True)
-        rows = compare(agent, specs, groups, cache, settings, samples=samples, seeds=seeds, labels=labels, on_row=show)
+        rows = compare(agent, specs, groups, cache, settings, samples=samples, seeds=seeds, labels=labels, on_row=show,
+                       polish=polish)
         worst = min(rows, key=lambda r: r["ratio_min"])
         summary = {"mean_ratio": sum(r["ratio_mean"] for r in rows) / len(rows), "worst": worst["vehicle"],
                    "worst_ratio": worst["ratio_min"], "below_97": [r["vehicle"] for r in rows if r["ratio_min"] < 0.97],
                    "extra_ms_max": max(r["extra_ms_max"] for r in rows)}
-        print(f"samples={samples}: " + json.dumps(summary), flush=True)
-        result["by_samples"][str(samples)] = {"summary": summary, "rows": rows}
+        print(f"{mode}: " + json.dumps(summary), flush=True)
+        result["by_mode"][mode] = {"summary": summary, "rows": rows}
     if args.out:
         write_json_atomic(args.out, json.loads(to_json(result)))
     return 0

@@ -53,10 +53,11 @@ def test_refine_never_loses(run_dir, capsys):
     capsys.readouterr()
     assert main(["place", "--policy", str(run_dir), "--vehicle", "box", "--refine", "--refine-budget", "3000", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    r, one = data["refined"], data["one_pass"]
-    # the refined placement is the answer; the policy's one pass stands beside it
+    r, one = data["refined"], data["policy_answer"]
+    # the refined placement is the answer; the policy's answer it started from stands beside it
     assert data["score"] == r["score"] and data["mounts"] == r["mounts"]
     assert r["policy_score"] == pytest.approx(one["score"])
+    assert data["one_pass"]["score"] <= one["score"]  # the polish never loses against the one pass
     assert r["score"] >= one["score"] and r["evaluations"] > 0 and len(r["mounts"]) == 4 == len(one["mounts"])
     # the kept answer is the best of the policy's, the cached local search's and the full-score refinement's
     assert r["score"] == max(r["policy_score"], r["local_score"], r["occlusion_score"])

@@ -200,6 +200,8 @@ def place(
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points to observe (must be the policy's; default: the policy's).")] = None,
     refine: Annotated[bool, typer.Option("--refine", help="Polish the policy's answer: the optimizers' 1-swap local search on 5 cm mount candidates, then their full-score (occlusion-aware) refinement.")] = False,
     refine_budget: Annotated[str, typer.Option(help="Budget of --refine: evaluations, Ns seconds, or both.")] = "300000,60s",
+    one_pass: Annotated[bool, typer.Option("--one-pass", help="The policy's raw answer: one forward pass, fully evaluated, no polish (see lidarplace.rl.polish).")] = False,
+    samples: Annotated[int, typer.Option(min=1, help="Policy views to evaluate (fresh point samples, the vehicle turned and mirrored); the best full score is kept.")] = 1,
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the one the policy was trained with).")] = None,
     climb: Annotated[Optional[float], typer.Option(help="Metres: climb radius of the snap (default: the policy's own; 0: plain snapping).")] = None,
     scale: ScaleOpt = None,
@@ -210,7 +212,8 @@ def place(
     json_out: JsonOpt = False,
     out: OutOpt = None,
 ) -> None:
-    """Place k sensors on a vehicle with a trained policy: one forward pass, then a full evaluation."""
+    """Place k sensors on a vehicle with a trained policy: one forward pass, fully evaluated, then a budgeted
+    polish on a few dozen mount candidates (--one-pass: the forward pass alone). Says what it did and its wall time."""
     import contextlib
 
     from ..rl.policy import load_policy, policy_path
@@ -226,7 +229,7 @@ def place(
     veh = load_vehicle_cli(vehicle, scale, units, up, forward)
     with run_folder(out, command_line()) if out is not None else contextlib.nullcontext():
         data = _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budget, lidar, climb,
-                          import_options(scale, units, up, forward), seed, out)
+                          import_options(scale, units, up, forward), seed, out, choice=(samples, not one_pass))
     if json_out:
         from ..runio import to_json
 
@@ -235,19 +238,24 @@ def place(
     _print_place(data)
 
 
-def _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budget, lidar, climb, opts, seed, out) -> dict:
-    """One forward pass (and ``refine``: the refined answer beside it), written to ``out`` when given."""
+def _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budget, lidar, climb, opts, seed, out,
+               choice=(1, True)) -> dict:
+    """The policy's placement (``choice``: policy views, polish; see lidarplace.rl.choose), and
+    ``refine``: the refined answer beside it; written to ``out`` when given."""
     from ..lidar import Mount
-    from ..rl.policy import place as run_place
+    from ..rl.choose import choose_placement
     from ..runio import vehicle_record, write_run
 
-    placed = run_place(agent, veh, seed=seed, lidar=lidar, climb=climb)
+    samples, polish = choice
+    placed = choose_placement(agent, veh, seed=seed, samples=samples, polish=polish, lidar=lidar, climb=climb)
     _warn_overlap(placed)
     data = {
         "vehicle": veh.name, "policy": str(path), "k": agent.config.k, "n_points": agent.config.n_points,
         "score": placed["score"], "mounts": [m.to_dict() for m in placed["mounts"]],
-        "inference_ms": placed["inference_seconds"] * 1e3, "lidar": placed["env"].lidar.name,
-        "climb": placed["env"].climb,
+        "inference_ms": placed["forward_ms"], "lidar": placed["env"].lidar.name,
+        "climb": placed["env"].climb, "method": placed["method"], "one_pass_score": placed["one_pass_score"],
+        "samples": placed["samples"], "evaluations": placed["evaluations"], "polish": placed["polish"],
+        "times_ms": {name: placed[f"{name}_ms"] for name in ("forward", "extra", "setup", "wall")},
     }
     evaluation = placed["evaluation"]
     if refine:
@@ -255,13 +263,14 @@ def _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budg
 
         refined = refine_placement(placed["env"], placed["mounts"], budget=refine_budget, seed=seed)
         data["refined"] = refined
-        # The refined placement is the answer; the policy's one pass stays beside it.
-        data["one_pass"] = {"score": data["score"], "mounts": data["mounts"]}
+        # The refined placement is the answer; what it started from (the policy's answer) and the one pass stay beside it.
+        data["policy_answer"] = {"score": data["score"], "mounts": data["mounts"], "method": data["method"]}
+        data["one_pass"] = {"score": placed["one_pass_score"], "mounts": [m.to_dict() for m in placed["one_pass_mounts"]]}
         data["score"], data["mounts"] = refined["score"], refined["mounts"]
         evaluation = placed["env"].evaluator(0).evaluate([Mount(**m) for m in refined["mounts"]], check=False)
     if out is not None:
         config = {"command": "place", "vehicle": vehicle, "policy": policy, "policy_file": str(path), "k": k,
-                  "points": points, "refine": refine, "refine_budget": refine_budget,
+                  "points": points, "refine": refine, "refine_budget": refine_budget, "samples": samples, "one_pass": not polish,
                   "lidar": lidar, "climb": climb, "import": opts, "seed": seed}
         write_run(out, config, {"kind": "place", **data, "vehicle": vehicle_record(veh, opts),
                                 "evaluation": evaluation.to_dict(), "counts": evaluation.counts.tolist()})
@@ -285,15 +294,20 @@ def _warn_overlap(placed: dict) -> None:
 def _print_place(data: dict) -> None:
     con = console()
     if "refined" in data:
-        r, one = data["refined"], data["one_pass"]
+        r, start, one = data["refined"], data["policy_answer"], data["one_pass"]
         con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']}: policy {data['policy']}, refined "
                                                f"({r['evaluations']} cached and {r['full_evaluations']} full evaluations)"))
         con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold] refined   "
-                  f"(one pass of the policy: {one['score']:.5f}, forward pass {data['inference_ms']:.1f} ms)")
-        con.print(mounts_table(one["mounts"], "the policy's one-pass placement"))
+                  f"(from the policy's {start['method']}: {start['score']:.5f}; one pass alone {one['score']:.5f}; "
+                  f"forward pass {data['inference_ms']:.1f} ms)")
+        con.print(mounts_table(start["mounts"], f"the policy's placement ({start['method']})"))
         return
     con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']} by policy {data['policy']}"))
-    con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   forward pass {data['inference_ms']:.1f} ms")
+    t = data["times_ms"]
+    con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   {data['method']}: forward pass {t['forward']:.1f} ms, "
+              f"then {t['extra']:.0f} ms (vehicle set-up {t['setup']:.0f} ms)")
+    if data["polish"] is not None:
+        con.print(f"one pass alone: {data['one_pass_score']:.5f}" + ("" if data["polish"]["improved"] else " (the polish kept it)"))
 
 
 @app.command()

@@ -1,4 +1,4 @@
-"""``place``'s inference-time choice: a few policy samples, each fully evaluated, the best kept.
+"""``place``'s inference-time choice: policy samples, each fully evaluated, then a budgeted polish.
 
 One pass is one forward pass of the policy on a fresh point sample of the vehicle, snapped and
 fully evaluated (:func:`lidarplace.rl.policy.place`). The choice adds ``samples - 1`` more views of
@@ -11,8 +11,14 @@ the same vehicle (their forward passes batched into one):
 
 Each view's placement is snapped and scored by the FULL evaluation (inter-sensor occlusion
 included, as the policy's reward) and the highest score wins; view 0 is the one pass itself, so
-the choice never scores below it. Views depend only on ``seed``: the same seed gives the same
-answer. The result says what was done (one pass, or N samples + N evaluations) and its wall time.
+the choice never scores below it. Then (by default) :func:`lidarplace.rl.polish.polish` searches a
+few dozen mount candidates around and beyond the chosen answer, keeping it unless a full
+evaluation scores higher. Everything depends only on ``seed``: the same seed gives the same
+answer. The result says what was done (``method``: one pass, N samples + N evaluations, + polish)
+and its wall times.
+
+Measured (docs/experiments/generalisation.md): more samples moved the worst vehicle from 87.7% to
+89.9% of the optimizers' best; the polish to 97%+ on every held-out vehicle.
 """
 
 from __future__ import annotations
@@ -24,8 +30,8 @@ import numpy as np
 
 from ..errors import InputError
 
-DEFAULT_SAMPLES = 8
-"""Views ``place`` evaluates by default (measured in docs/experiments/generalisation.md)."""
+DEFAULT_SAMPLES = 1
+"""Views ``place`` evaluates by default: one (the polish gains far more per millisecond)."""
 
 VIEWS = ("sample", "turned", "mirrored", "turned+mirrored")
 """How a view shows the vehicle to the policy, cycled from view 1 on (view 0: the one pass)."""
@@ -86,10 +92,13 @@ def _unview(action: np.ndarray, view: View) -> np.ndarray:
 
 
 def choose_placement(agent, vehicle, env=None, seed: int = 0, samples: int | None = None,
-                     lidar: str | None = None, climb: float | None = None) -> dict:
+                     lidar: str | None = None, climb: float | None = None, polish=True) -> dict:
     """The best-scoring of ``samples`` policy views (module docstring); ``samples`` None: the default.
 
-    Returns mounts, score, evaluation, env, ``one_pass_score`` (view 0's), ``samples``,
+    polish : True (the default :class:`~lidarplace.rl.polish.PolishConfig`), a PolishConfig, or
+    False / None (no polish: one pass when ``samples`` is 1).
+
+    Returns mounts, score, evaluation, env, ``one_pass_score`` and ``one_pass_mounts`` (view 0's), ``samples``,
     ``evaluations`` (full evaluations done), ``chosen`` (which view won), and wall times in
     milliseconds: ``forward_ms`` (the one pass's forward pass), ``extra_ms`` (everything else after
     set-up: point samples, the other views' batched forward pass, snapping, every evaluation), ``setup_ms`` (the vehicle's search space and
@@ -119,13 +128,29 @@ def choose_placement(agent, vehicle, env=None, seed: int = 0, samples: int | Non
         scores.append(float(evaluation.score))
         if best is None or evaluation.score > best[0].score:  # ties: the earlier view (the one pass first)
             best = (evaluation, mounts, i)
-    t3 = time.perf_counter()
+        if i == 0:
+            one_pass_mounts = list(mounts)
     evaluation, mounts, chosen = best
+    method = "one pass" if n == 1 else f"{n} samples + {n} evaluations"
+    polished = None
+    if polish:
+        from .polish import PolishConfig, polish as run_polish
+
+        polished = run_polish(env, mounts, float(evaluation.score),
+                              config=polish if isinstance(polish, PolishConfig) else None)
+        if polished["improved"]:
+            evaluation, mounts = polished["evaluation"], polished["mounts"]
+        method += (f" + polish ({polished['candidates']} candidates, {polished['cached_evaluations']} cached and "
+                   f"{polished['evaluations']} full evaluations)")
+    t3 = time.perf_counter()
     return {
-        "mounts": mounts, "score": float(evaluation.score), "evaluation": evaluation, "env": env,
-        "action": _unview(actions[chosen], looks[chosen]), "one_pass_score": scores[0], "scores": scores,
-        "samples": n, "evaluations": n, "chosen": {"index": chosen, "view": looks[chosen].describe()},
-        "method": "one pass" if n == 1 else f"{n} samples + {n} evaluations",
+        "mounts": list(mounts), "score": float(evaluation.score), "evaluation": evaluation, "env": env,
+        "action": _unview(actions[chosen], looks[chosen]), "one_pass_score": scores[0], "one_pass_mounts": one_pass_mounts, "scores": scores,
+        "samples": n, "evaluations": n + (0 if polished is None else polished["evaluations"]),
+        "chosen": {"index": chosen, "view": looks[chosen].describe(),
+                   "polished": bool(polished is not None and polished["improved"])},
+        "polish": None if polished is None else {k: v for k, v in polished.items() if k not in ("mounts", "evaluation")},
+        "method": method,
         "forward_ms": (t2 - t1) * 1e3, "extra_ms": ((t1 - t0) + (t3 - t2)) * 1e3,
         "setup_ms": (t0 - t_setup) * 1e3, "wall_ms": (t3 - t_setup) * 1e3,
     }

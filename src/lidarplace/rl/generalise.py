@@ -110,9 +110,9 @@ def settings_of(agent, methods: Sequence[str] = ("greedy", "milp"), budget: str 
 
 def compare(agent, specs: Sequence, groups: Sequence[str], cache: BestCache, settings: BestSettings,
             samples: int | None = None, seeds: Sequence[int] = (0,), labels: Sequence[str] | None = None,
-            on_row=None) -> list[dict]:
-    """One row per vehicle: the policy's placement (``choose_placement`` with ``samples``; None: the
-    default choice) for each seed, its full score, the ratio to the optimizers' best and the wall times.
+            on_row=None, polish=True) -> list[dict]:
+    """One row per vehicle: the policy's placement (``choose_placement`` with ``samples`` and
+    ``polish``; None, True: the default choice) for each seed, its full score, the ratio to the optimizers' best and the wall times.
 
     specs : VehicleSpecs; groups : a label per vehicle (e.g. "library third", "shared").
     """
@@ -126,11 +126,11 @@ def compare(agent, specs: Sequence, groups: Sequence[str], cache: BestCache, set
         env = policy_env(agent, vehicle)
         runs = []
         for seed in seeds:
-            chosen = choose_placement(agent, vehicle, env=env, seed=seed, samples=samples)
+            chosen = choose_placement(agent, vehicle, env=env, seed=seed, samples=samples, polish=polish)
             runs.append({"seed": int(seed), "score": chosen["score"], "one_pass_score": chosen["one_pass_score"],
                          "ratio": chosen["score"] / best["best"] if best["best"] > 0 else math.nan,
                          "one_pass_ratio": chosen["one_pass_score"] / best["best"] if best["best"] > 0 else math.nan,
-                         "samples": chosen["samples"], "evaluations": chosen["evaluations"],
+                         "samples": chosen["samples"], "evaluations": chosen["evaluations"], "method": chosen["method"],
                          "forward_ms": chosen["forward_ms"], "extra_ms": chosen["extra_ms"], "wall_ms": chosen["wall_ms"],
                          "chosen": chosen["chosen"]})
         row = {"vehicle": labels[i] if labels else vehicle.name, "spec": spec.spec, "group": group,

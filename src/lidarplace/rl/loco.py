@@ -3,7 +3,7 @@
 For each class (:mod:`lidarplace.rl.classes`: the library's body styles and the manifest's classes
 of the mesh folders in ``vehicles``), a policy is trained on every other vehicle
 (``OUT/loco-<class>``, resumable like any training run) and placed on each vehicle of the class
-left out: one pass and the default choice of :func:`lidarplace.rl.choose.choose_placement`, for
+left out: one pass, and ``place``'s default (one pass + polish, :func:`lidarplace.rl.choose.choose_placement`), for
 a few place seeds, against the optimizers' best (cached per vehicle, :class:`~.generalise.BestCache`).
 Each class's rows go to ``OUT/loco-<class>/loco.json`` as soon as it is done, so classes may be
 run one at a time (``--classes``); the table ``OUT/loco.md`` gathers every class done so far,
@@ -39,7 +39,6 @@ def loco_split(vehicles: str, leave_out: str):
 def run_class(out: Path, leave_out: str, vehicles: str, steps: int, seed: int, cache, settings_for,
               seeds: Sequence[int] = (0, 1, 2), progress: bool = False) -> dict:
     """Train without ``leave_out`` (resumably) and score the policy on that class; writes and returns the row."""
-    from .choose import DEFAULT_SAMPLES
     from .generalise import compare
     from .train import TrainConfig, load_policy, train
     from .vehicles import VehicleSpec
@@ -54,9 +53,9 @@ def run_class(out: Path, leave_out: str, vehicles: str, steps: int, seed: int, c
     settings = settings_for(agent)
     rows = {}
     labels = [s.spec if s.spec.count("/") == 0 else f"{Path(s.spec).parent.name}/{Path(s.spec).stem}" for s in held]
-    for label, samples in (("one_pass", 1), ("chosen", DEFAULT_SAMPLES)):
-        rows[label] = compare(agent, held, [leave_out] * len(held), cache, settings, samples=samples, seeds=seeds,
-                              labels=labels)
+    for label, polish in (("one_pass", False), ("chosen", True)):  # chosen: place's default (one pass + polish)
+        rows[label] = compare(agent, held, [leave_out] * len(held), cache, settings, samples=1, seeds=seeds,
+                              labels=labels, polish=polish)
     one, chosen = rows["one_pass"], rows["chosen"]
     worst = min(one, key=lambda r: r["ratio_mean"])
     row = {"class": leave_out, "run": str(run_dir), "steps": int(trained["steps"]), "seconds": trained["timings"].get("wall_seconds"),
@@ -64,7 +63,7 @@ def run_class(out: Path, leave_out: str, vehicles: str, steps: int, seed: int, c
            "mean_one_pass": float(np.mean([r["ratio_mean"] for r in one])),
            "worst_vehicle": worst["vehicle"], "worst_one_pass": worst["ratio_mean"],
            "mean_chosen": float(np.mean([r["ratio_mean"] for r in chosen])),
-           "worst_chosen": min(r["ratio_mean"] for r in chosen), "chosen_samples": DEFAULT_SAMPLES,
+           "worst_chosen": min(r["ratio_mean"] for r in chosen), "chosen_method": chosen[0]["runs"][0]["method"],
            "seeds": list(seeds), "rows": rows}
     write_json_atomic(run_dir / "loco.json", row)
     return row
@@ -119,7 +118,7 @@ def loco_table(rows: Sequence[dict], vehicles: str) -> dict:
                  + ", ".join(f"{r['class']} ({r['mean_one_pass']:.1%})" for r in weakest) + "."]
     return {"title": "Leave one class out, k = 4",
             "header": ["class left out", "test vehicles", "train vehicles", "steps", "one pass / best (mean)",
-                       "worst vehicle (one pass)", f"chosen / best (mean)", "worst (chosen)", "run"],
+                       "worst vehicle (one pass)", "place default / best (mean)", "worst (place default)", "run"],
             "rows": body, "notes": notes}
 
 
