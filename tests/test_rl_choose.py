@@ -147,11 +147,12 @@ def test_place_says_what_it_did(capsys):
     capsys.readouterr()
     assert main(["place", "--vehicle", VEHICLE, "--one-pass"]) == 0
     out = capsys.readouterr().out
-    assert "one pass: forward pass" in out and "polish" not in out
+    assert "one pass" in out and "forward pass" in out and "polish" not in out
     assert main(["place", "--vehicle", VEHICLE, "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["method"].startswith("one pass + polish (") and data["score"] >= data["one_pass_score"]
-    assert set(data["times_ms"]) == {"forward", "extra", "setup", "wall"}
+    t = data["times_ms"]
+    assert t["extra"] == pytest.approx(t["one_pass"] + t["samples"] + t["polish"]) and t["polish"] > 0
 
 
 def test_experiment_holdout_leave_one_class_out_smoke(tmp_path, capsys):

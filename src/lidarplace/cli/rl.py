@@ -255,7 +255,7 @@ def _place_run(agent, veh, path, policy, vehicle, k, points, refine, refine_budg
         "inference_ms": placed["forward_ms"], "lidar": placed["env"].lidar.name,
         "climb": placed["env"].climb, "method": placed["method"], "one_pass_score": placed["one_pass_score"],
         "samples": placed["samples"], "evaluations": placed["evaluations"], "polish": placed["polish"],
-        "times_ms": {name: placed[f"{name}_ms"] for name in ("forward", "extra", "setup", "wall")},
+        "times_ms": {name: placed[f"{name}_ms"] for name in ("forward", "one_pass", "samples", "polish", "extra", "setup", "wall")},
     }
     evaluation = placed["evaluation"]
     if refine:
@@ -304,8 +304,11 @@ def _print_place(data: dict) -> None:
         return
     con.print(mounts_table(data["mounts"], f"{data['k']} sensors on {data['vehicle']} by policy {data['policy']}"))
     t = data["times_ms"]
-    con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   {data['method']}: forward pass {t['forward']:.1f} ms, "
-              f"then {t['extra']:.0f} ms (vehicle set-up {t['setup']:.0f} ms)")
+    con.print(f"score %LO_{data['k']} = [bold]{data['score']:.5f}[/bold]   {data['method']}")
+    parts = [f"forward pass {t['forward']:.1f} ms", f"points, snap and evaluation {t['one_pass']:.0f} ms"]
+    parts += [f"{data['samples'] - 1} more samples {t['samples']:.0f} ms"] if data["samples"] > 1 else []
+    parts += [f"polish {t['polish']:.0f} ms"] if data["polish"] is not None else []
+    con.print(f"wall time {t['wall']:.0f} ms: vehicle set-up {t['setup']:.0f} ms, " + ", ".join(parts))
     if data["polish"] is not None:
         con.print(f"one pass alone: {data['one_pass_score']:.5f}" + ("" if data["polish"]["improved"] else " (the polish kept it)"))
 

@@ -91,68 +91,84 @@ def _unview(action: np.ndarray, view: View) -> np.ndarray:
     return a
 
 
+def _views_placed(agent, vehicle, env, looks: list[View]) -> dict:
+    """Every view observed, passed forward, snapped and fully evaluated; the best kept (ties: the
+    earlier view, the one pass first). Times: the one pass's forward pass, the rest of the one pass
+    (points, snap, evaluation), and the other views."""
+    evaluator = env.evaluator(0)
+    t0 = time.perf_counter()
+    first = _observation(vehicle, agent.config.n_points, looks[0])
+    t1 = time.perf_counter()
+    action = agent.predict(first)  # the one pass's own forward pass, exactly as ``place`` makes it
+    t2 = time.perf_counter()
+    one_mounts = env.mounts(0, _unview(action, looks[0]))
+    one = evaluator.evaluate(one_mounts, check=False, occlude_bodies=True)
+    t3 = time.perf_counter()
+    best, actions, scores = (one, one_mounts, 0), [action], [float(one.score)]
+    if len(looks) > 1:  # the other views in one batched forward pass
+        actions += list(agent.predict(np.stack([_observation(vehicle, agent.config.n_points, v) for v in looks[1:]])))
+        for i in range(1, len(looks)):
+            mounts = env.mounts(0, _unview(actions[i], looks[i]))
+            evaluation = evaluator.evaluate(mounts, check=False, occlude_bodies=True)
+            scores.append(float(evaluation.score))
+            if evaluation.score > best[0].score:
+                best = (evaluation, mounts, i)
+    t4 = time.perf_counter()
+    return {"best": best, "actions": actions, "scores": scores, "one_pass_mounts": list(one_mounts),
+            "forward_ms": (t2 - t1) * 1e3, "one_pass_ms": ((t1 - t0) + (t3 - t2)) * 1e3, "samples_ms": (t4 - t3) * 1e3}
+
+
 def choose_placement(agent, vehicle, env=None, seed: int = 0, samples: int | None = None,
                      lidar: str | None = None, climb: float | None = None, polish=True) -> dict:
-    """The best-scoring of ``samples`` policy views (module docstring); ``samples`` None: the default.
+    """The best-scoring of ``samples`` policy views (module docstring), then the polish.
 
-    polish : True (the default :class:`~lidarplace.rl.polish.PolishConfig`), a PolishConfig, or
-    False / None (no polish: one pass when ``samples`` is 1).
+    samples : policy views (None: :data:`DEFAULT_SAMPLES`); polish : True (the default
+    :class:`~lidarplace.rl.polish.PolishConfig`), a PolishConfig, or False / None (none: one pass
+    when ``samples`` is 1).
 
-    Returns mounts, score, evaluation, env, ``one_pass_score`` and ``one_pass_mounts`` (view 0's), ``samples``,
-    ``evaluations`` (full evaluations done), ``chosen`` (which view won), and wall times in
-    milliseconds: ``forward_ms`` (the one pass's forward pass), ``extra_ms`` (everything else after
-    set-up: point samples, the other views' batched forward pass, snapping, every evaluation), ``setup_ms`` (the vehicle's search space and
-    ray-cast scene, which one pass pays too) and ``wall_ms``.
+    Returns mounts, score, evaluation, env, ``one_pass_score`` and ``one_pass_mounts`` (view 0's),
+    ``samples``, ``evaluations`` (full ones), ``chosen`` (which view won, whether the polish did),
+    ``polish`` (its record), ``method`` (what was done, in words) and times in milliseconds:
+    ``forward_ms`` (the one pass's forward pass); beyond it ``one_pass_ms`` (its points, snap and
+    evaluation), ``samples_ms`` (the other views), ``polish_ms`` and ``polish_cpu_ms`` (CPU time,
+    all threads), their sum ``extra_ms``; ``setup_ms`` (the vehicle's search space and ray-cast
+    scene, which one pass pays too) and ``wall_ms`` (all of it).
     """
     from .policy import policy_env
 
     n = DEFAULT_SAMPLES if samples is None else int(samples)
     looks = views(seed, n)
-    t_setup = time.perf_counter()
+    t0 = time.perf_counter()
     env = env or policy_env(agent, vehicle, lidar, climb)
     env.search_space(0)
-    evaluator = env.evaluator(0)
-    evaluator.caster  # the ray-cast scene: built once per vehicle, one pass pays it too
-    t0 = time.perf_counter()
-    first = _observation(vehicle, agent.config.n_points, looks[0])
-    t1 = time.perf_counter()
-    actions = [agent.predict(first)]  # the one pass's own forward pass, exactly as ``place`` makes it
-    t2 = time.perf_counter()
-    if n > 1:  # the other views in one batched forward pass (counted as extra time)
-        actions += list(agent.predict(np.stack([_observation(vehicle, agent.config.n_points, v) for v in looks[1:]])))
-    best = None
-    scores = []
-    for i, look in enumerate(looks):
-        mounts = env.mounts(0, _unview(actions[i], look))
-        evaluation = evaluator.evaluate(mounts, check=False, occlude_bodies=True)
-        scores.append(float(evaluation.score))
-        if best is None or evaluation.score > best[0].score:  # ties: the earlier view (the one pass first)
-            best = (evaluation, mounts, i)
-        if i == 0:
-            one_pass_mounts = list(mounts)
-    evaluation, mounts, chosen = best
+    env.evaluator(0).caster  # the ray-cast scene: built once per vehicle, one pass pays it too
+    setup_ms = (time.perf_counter() - t0) * 1e3
+    placed = _views_placed(agent, vehicle, env, looks)
+    evaluation, mounts, chosen = placed["best"]
     method = "one pass" if n == 1 else f"{n} samples + {n} evaluations"
-    polished = None
+    polished, polish_ms, polish_cpu_ms = None, 0.0, 0.0
     if polish:
         from .polish import PolishConfig, polish as run_polish
 
-        polished = run_polish(env, mounts, float(evaluation.score),
-                              config=polish if isinstance(polish, PolishConfig) else None)
+        t1, c1 = time.perf_counter(), time.process_time()
+        polished = run_polish(env, mounts, float(evaluation.score), config=polish if isinstance(polish, PolishConfig) else None)
+        polish_ms, polish_cpu_ms = (time.perf_counter() - t1) * 1e3, (time.process_time() - c1) * 1e3
         if polished["improved"]:
             evaluation, mounts = polished["evaluation"], polished["mounts"]
         method += (f" + polish ({polished['candidates']} candidates, {polished['cached_evaluations']} cached and "
                    f"{polished['evaluations']} full evaluations)")
-    t3 = time.perf_counter()
+    extra_ms = placed["one_pass_ms"] + placed["samples_ms"] + polish_ms
     return {
         "mounts": list(mounts), "score": float(evaluation.score), "evaluation": evaluation, "env": env,
-        "action": _unview(actions[chosen], looks[chosen]), "one_pass_score": scores[0], "one_pass_mounts": one_pass_mounts, "scores": scores,
+        "action": _unview(placed["actions"][chosen], looks[chosen]), "one_pass_score": placed["scores"][0],
+        "one_pass_mounts": placed["one_pass_mounts"], "scores": placed["scores"],
         "samples": n, "evaluations": n + (0 if polished is None else polished["evaluations"]),
         "chosen": {"index": chosen, "view": looks[chosen].describe(),
                    "polished": bool(polished is not None and polished["improved"])},
         "polish": None if polished is None else {k: v for k, v in polished.items() if k not in ("mounts", "evaluation")},
-        "method": method,
-        "forward_ms": (t2 - t1) * 1e3, "extra_ms": ((t1 - t0) + (t3 - t2)) * 1e3,
-        "setup_ms": (t0 - t_setup) * 1e3, "wall_ms": (t3 - t_setup) * 1e3,
+        "method": method, "forward_ms": placed["forward_ms"], "one_pass_ms": placed["one_pass_ms"],
+        "samples_ms": placed["samples_ms"], "polish_ms": polish_ms, "polish_cpu_ms": polish_cpu_ms, "extra_ms": extra_ms,
+        "setup_ms": setup_ms, "wall_ms": setup_ms + placed["forward_ms"] + extra_ms,
     }
 
 
