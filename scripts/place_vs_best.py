@@ -34,6 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--holdout", default="docs/experiments/holdout.json")
     ap.add_argument("--cache", default="docs/experiments/optimizers-best.json")
     ap.add_argument("--out", default=None, help="JSON file for the rows")
+    ap.add_argument("--markdown", default=None, help="Markdown file for the table (one column per mode)")
     args = ap.parse_args(argv)
 
     agent = load_policy(args.policy, k=args.k)
@@ -69,7 +70,38 @@ def main(argv=None) -> int:
         result["by_mode"][mode] = {"summary": summary, "rows": rows}
     if args.out:
         write_json_atomic(args.out, json.loads(to_json(result)))
+    if args.markdown:
+        from lidarplace.runio import write_text_atomic
+
+        write_text_atomic(args.markdown, markdown(result, " ".join(["python scripts/place_vs_best.py", *(argv or sys.argv[1:])])))
     return 0
+
+
+def markdown(result: dict, command: str) -> str:
+    """The per-vehicle table: for each mode the lowest ratio over the seeds (and seed 0's for the first)."""
+    import statistics
+
+    modes = list(result["by_mode"])
+    first = result["by_mode"][modes[0]]["rows"]
+    header = ["vehicle", "group", "optimizers' best"] + [f"{m} (worst of seeds)" for m in modes]
+    if "polish" in modes:
+        header += ["polish ms (median)", "polish CPU ms (median)"]
+    lines = [f"| {' | '.join(header)} |", "|" + "---|" * len(header)]
+    for i, row in enumerate(first):
+        cells = [row["vehicle"], row["group"], f"{row['best']:.4f} ({row['best_method']})"]
+        cells += [f"{result['by_mode'][m]['rows'][i]['ratio_min']:.1%}" for m in modes]
+        if "polish" in modes:
+            runs = result["by_mode"]["polish"]["rows"][i]["runs"]
+            cells += [f"{statistics.median(r['polish_ms'] for r in runs):.0f}",
+                      f"{statistics.median(r['polish_cpu_ms'] for r in runs):.0f}"]
+        lines.append(f"| {' | '.join(cells)} |")
+    lines.append("")
+    for m in modes:
+        s = result["by_mode"][m]["summary"]
+        lines.append(f"- {m}: mean {s['mean_ratio']:.1%}, worst {s['worst']} {s['worst_ratio']:.1%}, "
+                     f"below 97%: {', '.join(s['below_97']) or 'none'}.")
+    lines += ["", f"Policy `{result['policy']}`, k = {result['k']}, place seeds {result['seeds']}; made by `{command}`.", ""]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -132,6 +132,7 @@ def compare(agent, specs: Sequence, groups: Sequence[str], cache: BestCache, set
                          "one_pass_ratio": chosen["one_pass_score"] / best["best"] if best["best"] > 0 else math.nan,
                          "samples": chosen["samples"], "evaluations": chosen["evaluations"], "method": chosen["method"],
                          "forward_ms": chosen["forward_ms"], "extra_ms": chosen["extra_ms"], "wall_ms": chosen["wall_ms"],
+                         "polish_ms": chosen["polish_ms"], "polish_cpu_ms": chosen["polish_cpu_ms"],
                          "chosen": chosen["chosen"]})
         row = {"vehicle": labels[i] if labels else vehicle.name, "spec": spec.spec, "group": group,
                "best": best["best"], "best_method": best["best_method"], "runs": runs,
