@@ -366,7 +366,10 @@ def experiment(
     agent_changes = DDPGConfig.parse_changes(set_ or [])
     progress = not no_progress
     if leave_one_class_out:  # its own loop of training runs (lidarplace.rl.loco)
-        _loco_experiment(ctx, name, out, steps, vehicles, classes, best_cache, seed, json_out, progress)
+        from .loco import loco_experiment
+
+        loco_experiment(name, out, steps, vehicles if _given(ctx, "vehicles") else None, classes, best_cache, seed,
+                        json_out, progress)
         return
     with run_folder(out, command_line()):
         result = _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, original_run,
@@ -379,24 +382,6 @@ def experiment(
         return
     console().print(result["markdown"])
     console().print(f"figure: {figure}")
-
-
-def _loco_experiment(ctx, name, out, steps, vehicles, classes, best_cache, seed, json_out, progress) -> None:
-    from ..errors import InputError
-    from ..rl.loco import LOCO_VEHICLES, loco
-    from ..runio import to_json
-    from .common import command_line, run_folder
-
-    if name != "holdout":
-        raise InputError("--leave-one-class-out is a mode of the holdout experiment")
-    with run_folder(out, command_line()):
-        result = loco(out, classes=None if classes is None else classes.split(","),
-                      vehicles=vehicles if _given(ctx, "vehicles") else LOCO_VEHICLES,
-                      steps=steps, seed=seed, cache_path=best_cache, progress=progress)
-    if json_out:
-        typer.echo(to_json(result))
-        return
-    console().print(result["markdown"])
 
 
 EXPERIMENTS = ("table-4-1", "holdout", "sensitivity", "berens")
