@@ -172,3 +172,9 @@ def refuse_overlapping_bodies(mounts, model, where: str = "--at") -> None:
         i, j, distance = pair
         raise InputError(f"{where}: sensors {i + 1} and {j + 1} are {distance:.3f} m apart, closer than their bodies "
                          f"({model.body_diameter:g} m wide, {model.body_height:g} m high) allow")
+
+
+def given(ctx: typer.Context, param: str) -> bool:
+    """Whether the user gave option ``param`` (not its default)."""
+    source = ctx.get_parameter_source(param)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")

@@ -1,4 +1,4 @@
-"""`lidarplace train`, `lidarplace place`, `lidarplace experiment`: the DDPG placement policy."""
+"""`lidarplace train`, `lidarplace place`: the DDPG placement policy (`experiment`: :mod:`.experiment`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import typer
 
 from . import app
 from .common import (
-    ForwardOpt, JsonOpt, KOpt, LidarOpt, NoProgressOpt, OutOpt, ScaleOpt, SeedOpt, UnitsOpt, UpOpt, VehicleOpt, console, import_options, mounts_table,
+    ForwardOpt, JsonOpt, KOpt, LidarOpt, NoProgressOpt, OutOpt, ScaleOpt, SeedOpt, UnitsOpt, UpOpt, VehicleOpt, console, given, import_options, mounts_table,
 )
 
 
@@ -103,19 +103,13 @@ def _merge_option(ctx: typer.Context, changes: dict, option: str, name: str, val
     given and disagreeing is refused (neither silently wins)."""
     from ..errors import InputError
 
-    given = _given(ctx, {"n_points": "points"}.get(name, name))
+    user_gave = given(ctx, {"n_points": "points"}.get(name, name))
     if name in changes:
-        if given and value is not None and changes[name] != value:
+        if user_gave and value is not None and changes[name] != value:
             raise InputError(f"--set {name}={changes[name]} and {option} {value} disagree; give one of them")
         return
     if value is not None:
         changes[name] = value
-
-
-def _given(ctx: typer.Context, param: str) -> bool:
-    """Whether the user gave option ``param`` (not its default)."""
-    source = ctx.get_parameter_source(param)
-    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
 
 
 def _train_reporting(out: Path, cfg, progress: bool) -> dict:
@@ -314,114 +308,3 @@ def _print_place(data: dict) -> None:
     con.print(f"wall time {t['wall']:.0f} ms: vehicle set-up {t['setup']:.0f} ms, " + ", ".join(parts))
     if data["polish"] is not None:
         con.print(f"one pass alone: {data['one_pass_score']:.5f}" + ("" if data["polish"]["improved"] else " (the polish kept it)"))
-
-
-@app.command()
-def experiment(
-    ctx: typer.Context,
-    name: Annotated[str, typer.Argument(help="table-4-1 (the test box, k = 4), holdout (held-out vehicles, Fig. 4.6), sensitivity (configurations x k, Fig. 4.1) or berens (Berens et al. on vehicle.audi.etron, 4.3).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Directory for the tables (Markdown, JSON), the figure and the training runs.")],
-    steps: Annotated[int, typer.Option(help="Training steps of each policy the experiment trains itself.")] = 10_000,
-    box_run: Annotated[Optional[Path], typer.Option(help="Policy trained on the box (else trained into OUT/train-box).")] = None,
-    library_run: Annotated[Optional[Path], typer.Option(help="Policy trained on all library vehicles (else OUT/train-library).")] = None,
-    two_thirds_run: Annotated[Optional[Path], typer.Option(help="Policy trained on 2/3 of the library (else OUT/train-two-thirds).")] = None,
-    original_run: Annotated[Optional[Path], typer.Option(help="table-4-1: policy trained with --preset original on the box, its budget (else OUT/train-original).")] = None,
-    original_our_budget_run: Annotated[Optional[Path], typer.Option(help="table-4-1: the same with our budget, --steps (else OUT/train-original-our-budget).")] = None,
-    rows: Annotated[Optional[str], typer.Option(help="table-4-1: rows, comma-separated (box, library, two-thirds, untrained, original, original-our-budget; default all).")] = None,
-    evaluations: Annotated[int, typer.Option(help="Evaluations per policy (fresh point samples).")] = 20,
-    vehicles: Annotated[str, typer.Option(help="holdout: the vehicle set split 2/3 : 1/3; sensitivity: the training vehicles (library, DIR or NAME,...).")] = "library",
-    vehicle: Annotated[Optional[str], typer.Option(help="sensitivity: the vehicle scored (default box); berens: the vehicle (default vehicle.audi.etron).")] = None,
-    extra: Annotated[Optional[str], typer.Option(help="holdout: more unseen vehicles (DIR of meshes or NAME,...), e.g. ../shared/vehicles.")] = None,
-    config: Annotated[Optional[list[str]], typer.Option("--config", help="sensitivity: a configuration LABEL:NAME=VALUE;NAME=VALUE (DDPGConfig fields); repeatable (default: ours and four of the original's choices).")] = None,
-    ks: Annotated[str, typer.Option(help="sensitivity: the k values, comma-separated.")] = "1,2,3,4",
-    policy: Annotated[str, typer.Option(help="berens: the policy (`default`, a run or a file).")] = "default",
-    lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="berens: the LiDAR of every row (default the policy's; geneticopt: Berens et al.'s).")] = None,
-    normalisation: Annotated[str, typer.Option(help="berens: weights (ours) or cells (Berens et al.'s normalisation).")] = "weights",
-    optimizer_budget: Annotated[Optional[str], typer.Option(help="Budget of each optimizer run (default 30s; berens: Berens et al.'s 12,020 evaluations).")] = None,
-    methods: Annotated[Optional[str], typer.Option(help="Optimizers, comma-separated (default: greedy,ga,cmaes,milp for table-4-1; "
-                                                         "greedy,milp for holdout; ga,greedy,milp for berens).")] = None,
-    refine: Annotated[bool, typer.Option("--refine/--no-refine", help="holdout, berens: also the refined placements.")] = True,
-    set_: Annotated[Optional[list[str]], typer.Option("--set", help="Agent hyperparameter NAME=VALUE of the policies the experiment trains; repeatable.")] = None,
-    leave_one_class_out: Annotated[bool, typer.Option("--leave-one-class-out", help="holdout: train without each class (library body style, manifest class) and test on it; --vehicles default library,../shared/vehicles, --steps per class.")] = False,
-    classes: Annotated[Optional[str], typer.Option(help="holdout --leave-one-class-out: the classes, comma-separated (default: every class of --vehicles).")] = None,
-    best_cache: Annotated[Optional[Path], typer.Option(help="holdout --leave-one-class-out: JSON cache of the optimizers' best per vehicle (default OUT/optimizers-best.json).")] = None,
-    seed: SeedOpt = 0,
-    json_out: JsonOpt = False,
-    no_progress: NoProgressOpt = False,
-) -> None:
-    """Reproduce the original's experiments: a table (Markdown, JSON) and a figure each, beside the original's numbers."""
-    from ..errors import InputError
-    from ..report.experiments import write_experiment_figure
-    from ..rl.config import DDPGConfig
-    from ..runio import to_json
-    from .common import command_line, parse_budget, run_folder
-
-    if name not in EXPERIMENTS:
-        raise InputError(f"unknown experiment {name!r}: {', '.join(EXPERIMENTS)}")
-    for option, run in (("--box-run", box_run), ("--library-run", library_run), ("--two-thirds-run", two_thirds_run),
-                        ("--original-run", original_run), ("--original-our-budget-run", original_our_budget_run)):
-        if run is not None and not Path(run).exists():
-            raise InputError(f"{option} {run}: no such run directory or policy file")
-    if optimizer_budget is not None:
-        parse_budget(optimizer_budget, "--optimizer-budget")
-    chosen = {} if methods is None else {"optimizer_methods": tuple(m.strip() for m in methods.split(",") if m.strip())}
-    budget = {} if optimizer_budget is None else {"optimizer_budget": optimizer_budget}
-    agent_changes = DDPGConfig.parse_changes(set_ or [])
-    progress = not no_progress
-    if leave_one_class_out:  # its own loop of training runs (lidarplace.rl.loco)
-        from .loco import loco_experiment
-
-        loco_experiment(name, out, steps, vehicles if _given(ctx, "vehicles") else None, classes, best_cache, seed,
-                        json_out, progress)
-        return
-    with run_folder(out, command_line()):
-        result = _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, original_run,
-                                 original_our_budget_run, rows, evaluations, vehicles, vehicle, extra, config, ks,
-                                 policy, lidar, normalisation, optimizer_budget, methods, refine, seed, chosen, budget,
-                                 agent_changes, progress)
-        figure = write_experiment_figure(out, result)
-    if json_out:
-        typer.echo(to_json(result))
-        return
-    console().print(result["markdown"])
-    console().print(f"figure: {figure}")
-
-
-EXPERIMENTS = ("table-4-1", "holdout", "sensitivity", "berens")
-"""The experiments `lidarplace experiment` runs."""
-
-
-def _run_experiment(name, out, steps, box_run, library_run, two_thirds_run, original_run, original_our_budget_run,
-                    rows, evaluations, vehicles, vehicle, extra, config, ks, policy, lidar, normalisation,
-                    optimizer_budget, methods, refine, seed, chosen, budget, agent_changes, progress) -> dict:
-    from ..errors import InputError
-    from ..rl import experiments
-
-    if name == "table-4-1":
-        runs = {"box": box_run, "library": library_run, "two-thirds": two_thirds_run, "original": original_run,
-                "original-our-budget": original_our_budget_run}
-        which = {} if rows is None else {"rows": tuple(r.strip() for r in rows.split(",") if r.strip())}
-        result = experiments.table_4_1(out, steps=steps, runs=runs, evaluations=evaluations, seed=seed, progress=progress,
-                                       agent_changes=agent_changes, **which, **budget, **chosen)
-    elif name == "holdout":
-        result = experiments.holdout(out, steps=steps, run=two_thirds_run, vehicles=vehicles, extra=extra,
-                                     evaluations=evaluations, refine=refine, seed=seed, progress=progress, **budget, **chosen)
-    elif name == "sensitivity":
-        from ..rl.sensitivity import parse_configs, sensitivity
-
-        try:
-            k_values = tuple(int(k) for k in ks.split(",") if k.strip())
-        except ValueError:
-            raise InputError(f"--ks {ks!r}: expected whole numbers such as 1,2,3,4") from None
-        result = sensitivity(out, parse_configs(config) if config else None, k_values, vehicles=vehicles,
-                             vehicle=vehicle or "box", steps=steps, evaluations=evaluations, seed=seed,
-                             agent_changes=agent_changes, progress=progress)
-    elif name == "berens":
-        from ..rl.berens import berens
-
-        result = berens(out, vehicle=vehicle or "vehicle.audi.etron", policy=policy, lidar=lidar, normalisation=normalisation,
-                        budget=optimizer_budget, evaluations=evaluations, refine=refine, seed=seed,
-                        **({} if methods is None else {"methods": chosen["optimizer_methods"]}))
-    else:
-        raise InputError(f"unknown experiment {name!r}: {', '.join(EXPERIMENTS)}")
-    return result

@@ -32,7 +32,6 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from .base import Optimizer, drive
-from .cache import CoverageCache
 from .greedy import Greedy
 from .program import Program, build_program
 from .space import SearchSpace

@@ -221,7 +221,6 @@ class MitsubaCaster(RayCaster):
     def _visibility_group(self, model, members, sensors, cylinder, occlude_bodies):
         """One fused kernel over all rays of the sensors ``members`` (all of model ``model``), the
         other bodies as :meth:`_shadows` decides."""
-        dr = self._dr
         n_a, n_h = cylinder.shape
         k = len(members)
         rotations = np.stack([sensors[s].mount.rotation() for s in members]).reshape(k, 9)

@@ -68,7 +68,7 @@ class DDPG:
         self.nets, self.target = build_networks(c, c.seed)
         self._opts: tuple | None = None
         self._opt_states: tuple[dict, dict] | None = None
-        shape_obs, shape_act = (c.n_points, 3), (c.k, 3)
+        shape_act = (c.k, 3)
         self._buffer: ReplayBuffer | None = None
         self.noise = make_noise(c, shape_act)
         self.rng = np.random.default_rng(c.seed)
