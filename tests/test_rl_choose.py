@@ -177,3 +177,23 @@ def test_experiment_holdout_leave_one_class_out_smoke(tmp_path, capsys):
     assert all(r["ratio"] == r["score"] for r in one["runs"])
     assert row["mean_chosen"] >= row["mean_one_pass"]
     assert "sedan" in (out / "loco.md").read_text()
+
+
+def test_the_hand_written_hull_and_nearest_match_scipy():
+    from scipy.spatial import ConvexHull, cKDTree
+
+    from lidarplace.rl.polish import _hull, _nearest
+
+    rng = np.random.default_rng(3)
+    for n in (3, 10, 200):
+        xy = rng.normal(size=(n, 2))
+        assert set(_hull(xy, 10_000).tolist()) == set(ConvexHull(xy).vertices.tolist())
+        queries = rng.normal(size=(7, 2))
+        count = min(3, n)
+        distances = np.linalg.norm(xy[_nearest(xy, queries, count)] - queries[:, None, :], axis=-1)
+        expected = cKDTree(xy).query(queries, k=count)[0].reshape(7, count)
+        np.testing.assert_allclose(distances, expected, rtol=0, atol=1e-12)
+    grid = np.stack(np.meshgrid(np.linspace(-2, 2, 9), np.linspace(-1, 1, 5)), axis=-1).reshape(-1, 2)  # a roof's lattice
+    assert set(_hull(grid, 100).tolist()) == set(ConvexHull(grid).vertices.tolist())
+    line = np.stack([np.linspace(0, 1, 5), np.zeros(5)], axis=1)  # collinear: every point is the outline
+    assert sorted(_hull(line, 100).tolist()) == list(range(5))

@@ -160,7 +160,7 @@ def test_a_training_run_writes_the_copy_and_place_uses_it(tmp_path, capsys):
     assert main(["train", "--vehicles", "box", "--holdout", "0", "--k", "2", "--steps", "6", "--out", str(out), *tiny]) == 0
     assert isinstance(load_actor(out / "policy.pt"), NumpyActor)
     capsys.readouterr()
-    assert main(["place", "--policy", str(out), "--vehicle", "box", "--k", "2", "--json"]) == 0
+    assert main(["place", "--policy", str(out), "--vehicle", "box", "--k", "2", "--one-pass", "--json"]) == 0
     by_cli = json.loads(capsys.readouterr().out)
     by_torch = place(DDPG.load(out / "policy.pt"), vehicle_of("box"), seed=0)
     assert by_cli["mounts"] == [m.to_dict() for m in by_torch["mounts"]] and by_cli["score"] == by_torch["score"]

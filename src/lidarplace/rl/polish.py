@@ -59,19 +59,60 @@ class PolishConfig:
         return {**asdict(self), "grid": list(self.grid)}
 
 
-def _hull(xy: np.ndarray, cap: int) -> np.ndarray:
-    """Indices of at most ``cap`` convex-hull vertices of ``xy`` (n, 2), evenly spaced along the hull."""
-    from scipy.spatial import ConvexHull, QhullError
+def _outline_suspects(xy: np.ndarray) -> np.ndarray:
+    """Indices of ``xy`` (n, 2) not strictly inside the polygon of its eight extreme points (along x,
+    y and the diagonals; Akl-Toussaint): only these can be hull vertices, so the chain stays short."""
+    directions = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=np.float64)
+    extremes = np.argmax(xy @ directions.T, axis=0)
+    polygon = xy[extremes]
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    cross = edges[:, 0][None] * (xy[:, 1:2] - polygon[None, :, 1]) - edges[:, 1][None] * (xy[:, 0:1] - polygon[None, :, 0])
+    nondegenerate = np.linalg.norm(edges, axis=1) > 0
+    inside = np.all(cross[:, nondegenerate] > 0, axis=1) if nondegenerate.sum() >= 3 else np.zeros(len(xy), dtype=bool)
+    return np.flatnonzero(~inside)
 
+
+def _hull(xy: np.ndarray, cap: int) -> np.ndarray:
+    """Indices of at most ``cap`` convex-hull vertices of ``xy`` (n, 2), evenly spaced along the hull.
+
+    Andrew's monotone chain by hand: importing scipy.spatial would cost place ~0.2 s of start-up
+    (the tests check this hull against scipy's)."""
     if cap <= 0 or len(xy) == 0:
         return np.zeros(0, dtype=np.int64)
-    try:
-        vertices = ConvexHull(xy).vertices
-    except (QhullError, ValueError):  # collinear or too few points: all of them are the outline
-        vertices = np.arange(len(xy))
+    order = _outline_suspects(xy)
+    order = order[np.lexsort((xy[order, 1], xy[order, 0]))]
+    if len(order) < 3:
+        vertices = order
+    else:
+        def chain(indices):
+            kept: list[int] = []
+            for i in indices:
+                while len(kept) >= 2:
+                    (ax, ay), (bx, by), (cx, cy) = xy[kept[-2]], xy[kept[-1]], xy[i]
+                    if (bx - ax) * (cy - ay) - (by - ay) * (cx - ax) > 0:
+                        break
+                    kept.pop()
+                kept.append(int(i))
+            return kept
+        lower, upper = chain(order), chain(order[::-1])
+        vertices = np.asarray(lower[:-1] + upper[:-1], dtype=np.int64)
+        if len(vertices) < 3:  # collinear: all of them are the outline
+            vertices = np.arange(len(xy))
     if len(vertices) > cap:
         vertices = vertices[np.linspace(0, len(vertices), cap, endpoint=False).astype(np.int64)]
     return np.asarray(vertices, dtype=np.int64)
+
+
+def _nearest(xy: np.ndarray, queries: np.ndarray, count: int) -> np.ndarray:
+    """(m, count) indices of the ``count`` points of ``xy`` (n, 2) nearest each query (m, 2), nearest
+    first, ties by index: brute force, as the polish asks a few dozen queries (no k-d tree import)."""
+    d2 = ((queries[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
+    if count == 1:
+        return np.argmin(d2, axis=1)[:, None]
+    near = np.argpartition(d2, count - 1, axis=1)[:, :count] if count < d2.shape[1] else np.tile(np.arange(d2.shape[1]), (len(d2), 1))
+    rows = np.arange(len(d2))[:, None]
+    order = np.lexsort((near, d2[rows, near]), axis=1)
+    return near[rows, order]
 
 
 def pick_candidates(points: np.ndarray, sensors: np.ndarray, config: PolishConfig) -> np.ndarray:
@@ -79,15 +120,12 @@ def pick_candidates(points: np.ndarray, sensors: np.ndarray, config: PolishConfi
 
     sensors : (k, 3) metres, the policy's sensors (vehicle frame).
     """
-    from scipy.spatial import cKDTree
-
     xy = points[:, :2]
-    tree = cKDTree(xy)
     near = min(config.near, len(points))
     chosen = [np.zeros(0, dtype=np.int64)]
     if near > 0:
         queries = np.concatenate([sensors[:, :2], sensors[:, :2] * [1.0, -1.0]])
-        chosen.append(np.asarray(tree.query(queries, k=near)[1], dtype=np.int64).reshape(-1))
+        chosen.append(_nearest(xy, queries, near).reshape(-1))
     chosen.append(_hull(xy, config.hull))
     top = np.flatnonzero(points[:, 2] >= points[:, 2].max() - config.top_band)
     chosen.append(top[_hull(xy[top], config.top_hull)])
@@ -95,7 +133,7 @@ def pick_candidates(points: np.ndarray, sensors: np.ndarray, config: PolishConfi
     if gx > 0 and gy > 0:
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         grid = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], gx), np.linspace(lo[1], hi[1], gy)), axis=-1).reshape(-1, 2)
-        chosen.append(np.asarray(tree.query(grid)[1], dtype=np.int64))
+        chosen.append(_nearest(xy, grid, 1).reshape(-1))
     return np.unique(np.concatenate(chosen))
 
 
