@@ -155,13 +155,21 @@ def test_bad_options_exit_2(tmp_path):
     assert main(["batch", "optimize", "--vehicles", "box", "--address", "127.0.0.1:1", "--out", str(tmp_path)]) == 2
 
 
-def test_batch_place_matches_single_place(tmp_path):
+def test_batch_place_matches_single_place(tmp_path, capsys):
     from lidarplace.rl.train import load_policy, place
 
-    result = run_batch(BatchConfig("place", "box,vehicle.audi.tt", {"policy": "default", "k": 4}, seed=3), tmp_path,
+    result = run_batch(BatchConfig("place", "box,vehicle.audi.tt", {"policy": "default", "k": 4}, seed=3), tmp_path / "b",
                        LocalExecutor())
+    for row in result["rows"]:  # the single command's default: one pass + polish
+        capsys.readouterr()
+        assert main(["place", "--policy", "default", "--vehicle", row["vehicle"], "--k", "4", "--seed", "3", "--json"]) == 0
+        single = json.loads(capsys.readouterr().out)
+        assert row["score"] == single["score"] and row["mounts"] == single["mounts"]
+        assert row["method"] == "policy + polish"
+    one_pass = run_batch(BatchConfig("place", "box,vehicle.audi.tt", {"policy": "default", "k": 4, "one_pass": True},
+                                     seed=3), tmp_path / "o", LocalExecutor())
     agent = load_policy("default", k=4)
-    for row in result["rows"]:
+    for row in one_pass["rows"]:
         single = place(agent, lp.load_vehicle(row["vehicle"]), seed=3)
         assert row["score"] == single["score"] and row["method"] == "policy"
 

@@ -168,6 +168,7 @@ def batch_place(
     policy: Annotated[str, typer.Option(help="`default` (shipped), a training run directory, or a policy file (on every worker).")] = "default",
     k: KOpt = 4,
     refine: Annotated[bool, typer.Option("--refine", help="Polish each placement (local search, then full-score refinement).")] = False,
+    one_pass: Annotated[bool, typer.Option("--one-pass", help="The policy's raw answer on each vehicle: one forward pass, no polish (as `place --one-pass`).")] = False,
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the policy's).")] = None,
     executor: ExecutorOpt = "ray",
     address: AddressOpt = None,
@@ -177,11 +178,11 @@ def batch_place(
     no_progress: NoProgressOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
-    """`place` on every vehicle: the policy's one-pass placement (and --refine'd) with its score."""
+    """`place` on every vehicle: the policy's placement, one pass then the polish as `place` (--one-pass: the forward pass alone; --refine: also refined), with its score."""
     from ..rl.train import load_policy
 
     load_policy(policy, k=k)  # a wrong policy fails once, here, not on every vehicle
-    settings = {"policy": policy, "k": k, "refine": refine, "lidar": lidar}
+    settings = {"policy": policy, "k": k, "refine": refine, "one_pass": one_pass, "lidar": lidar}
     _go("place", vehicles, settings, out, executor, address, workers, seed, strict, no_progress, json_out)
 
 

@@ -90,15 +90,19 @@ def _optimize(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
 
 
 def _place(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
-    from ..rl.train import load_policy, place, policy_path
+    from ..rl.choose import choose_placement
+    from ..rl.train import load_policy, policy_path
     from ..runio import vehicle_record
 
     policy = settings.get("policy", "default")
     agent = load_policy(policy, k=settings.get("k", 4))
-    placed = place(agent, vehicle, seed=seed, lidar=settings.get("lidar"))
+    # the single `place`'s answer: one pass, then the polish unless one_pass
+    placed = choose_placement(agent, vehicle, seed=seed, polish=not settings.get("one_pass", False),
+                              lidar=settings.get("lidar"))
     data = {"vehicle": vehicle.name, "policy": str(policy_path(policy)), "k": agent.config.k,
             "n_points": agent.config.n_points, "score": placed["score"],
-            "mounts": [m.to_dict() for m in placed["mounts"]], "inference_ms": placed["inference_seconds"] * 1e3,
+            "mounts": [m.to_dict() for m in placed["mounts"]], "inference_ms": placed["forward_ms"],
+            "method": placed["method"], "one_pass_score": placed["one_pass_score"],
             "lidar": placed["env"].lidar.name, "climb": placed["env"].climb}
     if settings.get("refine"):
         from ..rl.refine import refine_placement
@@ -106,7 +110,8 @@ def _place(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
         data["refined"] = refine_placement(placed["env"], placed["mounts"], method="local",
                                            budget=settings.get("refine_budget", "300000,60s"), seed=seed)
     config = {"command": "place", "vehicle": spec.spec, "policy": policy, "k": settings.get("k", 4),
-              "refine": bool(settings.get("refine")), "lidar": settings.get("lidar"), "import": dict(spec.options),
+              "refine": bool(settings.get("refine")), "one_pass": bool(settings.get("one_pass", False)),
+              "lidar": settings.get("lidar"), "import": dict(spec.options),
               "seed": seed}
     result = {"kind": "place", **data, "vehicle": vehicle_record(vehicle, dict(spec.options)),
               "evaluation": placed["evaluation"].to_dict()}
@@ -174,7 +179,7 @@ def row_of(spec: str, command: str, config: dict, result: dict, seconds: float, 
         gap = None if upper is None or upper <= 0 else max(0.0, (upper - result["score_cached"]) / upper)
     elif command == "place":
         refined = result.get("refined")
-        method = "policy + refine" if refined else "policy"
+        method = "policy" + (" + polish" if "polish" in result.get("method", "") else "") + (" + refine" if refined else "")
         score = refined["score"] if refined else result["score"]
         mounts = refined["mounts"] if refined else result["mounts"]
         gap = None
