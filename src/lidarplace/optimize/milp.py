@@ -56,6 +56,9 @@ class MILPConfig:
     lp_reserve: float = 0.3
     """Share of the time limit kept, until a bound is known, for the LP relaxation's bound (the root of
     a large program may not finish within the limit)."""
+    proximity: tuple[float, ...] = (1.5, 2.0, 3.0, 4.5, 6.0, 8.0)
+    """Ring radii, in the largest body's diameters, of the proximity penalty (:mod:`.proximity`):
+    a bound of what near unmodelled bodies hide; () turns it off."""
     round_gap: float = 0.25
     """Body-aware rounds before the last stop at this share of the gap still open (HiGHS's relative
     gap): a round only needs an incumbent whose pairs to model and a bound, not the round's optimum.
@@ -137,6 +140,7 @@ class MILP(Optimizer):
         self._pairs: dict[tuple[int, int], np.ndarray] = {}
         self.stats: dict = {}
         self._used: set[int] = set()
+        self._penalty = None
 
     def ask(self, max_batch: int) -> np.ndarray:
         if self.answer is not None:
@@ -156,7 +160,7 @@ class MILP(Optimizer):
         """The LP relaxation's optimum of the program with the pairs modelled so far (a bound), or None."""
         from scipy.optimize import Bounds, LinearConstraint, milp
 
-        prog = build_program(self.base, [(a, b, c) for (a, b), c in self._pairs.items()])
+        prog = build_program(self.base, [(a, b, c) for (a, b), c in self._pairs.items()], self._round_penalty())
         rows = [_clique_row(self.space, c, len(prog.c)) for c in cliques]
         A = prog.rows if not rows else sp.vstack([prog.rows, *rows], format="csr")
         lower = np.zeros(len(prog.c))
@@ -226,6 +230,22 @@ class MILP(Optimizer):
                 self._pairs[(a, b)] = cells[owner == m].astype(np.int64)
         return len(new)
 
+    def _build_penalty(self) -> None:
+        """The proximity terms of every shooter (body-aware, upright sensors, a concave metric)."""
+        from .proximity import ProximityPenalty
+
+        rings = self.config.proximity
+        if not self.body or not rings or not self.cache.shadows.all_upright:
+            return
+        diameter = max(m.body_diameter for m in self.space.model_types)
+        if diameter <= 0:
+            return
+        self._penalty = ProximityPenalty(self.base, self.cache.shadows.positions, [r * diameter for r in sorted(rings)])
+
+    def _round_penalty(self):
+        """The proximity terms, each shooter's modelled partners left to the exact terms (None: none)."""
+        return None if self._penalty is None else self._penalty.penalty(self._pairs)
+
     def _near(self, row: int, radius: float) -> np.ndarray:
         n = self.space.n
         near = self.space.within(self.space.anchor[row % n], radius)
@@ -234,7 +254,7 @@ class MILP(Optimizer):
     def _round(self, cliques: list, time_left: float, gap: float | None = None):
         """One solve with the pairs modelled so far: (answer or None, the bound or None, HiGHS's result)."""
         shadows = [(a, b, c) for (a, b), c in self._pairs.items()]
-        prog = build_program(self.base, shadows)
+        prog = build_program(self.base, shadows, self._round_penalty())
         rows = [_clique_row(self.space, c, len(prog.c)) for c in cliques]
         res = self._solve_once(prog, rows, time_left, gap)
         upper = None
@@ -252,7 +272,7 @@ class MILP(Optimizer):
                 if self.forced is not None and not np.array_equal(answer[self.forced.slots], self.forced.elements):
                     answer = None  # the repair moved a kept sensor: no answer this round
         self.stats = {"groups": prog.groups, "variables": len(prog.c), "nonzeros": int(prog.rows.nnz),
-                      "shadow_terms": prog.shadow_terms}
+                      "shadow_terms": prog.shadow_terms, "penalty_terms": prog.penalty_terms}
         return answer, upper, res
 
     def _round_gap(self, upper: float, best_full: float, final: bool) -> float:
@@ -269,6 +289,7 @@ class MILP(Optimizer):
         cfg = self.config
         cliques = clique_cover(self.space)
         if self.body:
+            self._build_penalty()
             self._model_pairs([x for x, _ in self.known])
         best_full, best_set = max(((f, x) for x, f in self.known), key=lambda p: p[0], default=(-math.inf, None))
         own_full, own_set = -math.inf, None

@@ -18,6 +18,10 @@ The objective is ``max sum_g W_g sum_p w_p y[g, p]`` with w_p = lob(p) - lob(p -
 concave, so the w_p do not increase and y may stay continuous (for a non-concave metric, e.g.
 binary with threshold > 1, y is binary with y[g, p] >= y[g, p + 1]). Cells every row sees, and
 that no modelled shadow touches, are a constant.
+
+Proximity terms (:mod:`.proximity`), for the shooters without modelled pairs: ``q[m]`` in [0, 1]
+with ``(k - 1) q[m] >= k x[a] + sum_{near} x - k``, each charged the least loss its ring implies:
+a cluster of fractional sensors pays for the bodies it would put side by side.
 """
 
 from __future__ import annotations
@@ -54,6 +58,8 @@ class Program:
     """Merged cell groups."""
     shadow_terms: int
     """(pair, cell group) shadow entries modelled."""
+    penalty_terms: int = 0
+    """Proximity terms (:mod:`.proximity`): a lower bound of what unmodelled near bodies hide."""
 
 
 def _columns(cache: CoverageCache, split: np.ndarray):
@@ -115,10 +121,11 @@ def _shadow_entries(shadows, cells: np.ndarray, inverse: np.ndarray, g: int):
     return pair_u // len(u_key), pair_u % len(u_key), u_key
 
 
-def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray]] = ()) -> Program:
+def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray]] = (), penalty=None) -> Program:
     """Assemble the coverage MILP of ``cache``'s space with the shadow terms of ``shadows``.
 
     shadows : (a, b, cells) per modelled ordered pair: rows a, b and the flat cells b hides from a.
+    penalty : :class:`~lidarplace.optimize.proximity.Penalty` terms (for shooters not in ``shadows``), or None.
     """
     space, k = cache.space, cache.k
     T, n = space.n_types, space.n
@@ -161,12 +168,29 @@ def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray
         blocks.append(sp.hstack([sp.hstack([sp.eye(n)] * T), sp.csr_matrix((n, n_var - n_x))], format="csr"))
         lo.append(np.full(n, -np.inf))
         hi.append(np.ones(n))
+    n_q = 0 if penalty is None else len(penalty.coef)
+    if n_q:  # (k - 1) q - k x_a - sum x_near >= -k, each q charged its loss
+        blocks = [sp.hstack([b, sp.csr_matrix((b.shape[0], n_q))], format="csr") for b in blocks]
+        blocks.append(_penalty_rows(penalty, k, n_var, n_q))
+        lo.append(np.full(n_q, -float(k)))
+        hi.append(np.full(n_q, np.inf))
+        c_obj = np.concatenate([c_obj, penalty.coef * scale])
     A = sp.vstack(blocks, format="csr")
-    integrality = np.concatenate([np.ones(n_x), np.full(n_y, 0.0 if concave else 1.0), np.zeros(n_z + n_u)])
+    integrality = np.concatenate([np.ones(n_x), np.full(n_y, 0.0 if concave else 1.0), np.zeros(n_z + n_u + n_q)])
     untouched = cache.always.copy()
     untouched[split] = False
     constant = float(cache.cell_weight[untouched].sum() * np.sum(marg))
-    return Program(c_obj, A, np.concatenate(lo), np.concatenate(hi), integrality, n_x, constant, scale, g, len(ep))
+    return Program(c_obj, A, np.concatenate(lo), np.concatenate(hi), integrality, n_x, constant, scale, g, len(ep), n_q)
+
+
+def _penalty_rows(penalty, k: int, n_var: int, n_q: int) -> sp.csr_matrix:
+    """The proximity rows over [x, y, z, u, q]: (k - 1) q_m - k x_shooter - sum x_near."""
+    lengths = np.diff(penalty.near_ptr)
+    term = np.arange(n_q)
+    rows = np.concatenate([term, term, np.repeat(term, lengths)])
+    cols = np.concatenate([n_var + term, penalty.shooter, penalty.near])
+    vals = np.concatenate([np.full(n_q, k - 1.0), np.full(n_q, -float(k)), -np.ones(len(penalty.near))])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(n_q, n_var + n_q))
 
 
 def _shadow_rows(shadows, entry_pair, u_of_entry, n_x, n_y, n_var):

@@ -194,6 +194,18 @@ class PairShadows:
         self.fast = True
         """Upright pairs from the open-ray tables; False: every pair the windowed way (the reference)."""
 
+    @property
+    def positions(self) -> np.ndarray:
+        """(T n, 3) float64, metres, vehicle frame: each row's optical centre (read-only)."""
+        view = self._pos.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def all_upright(self) -> bool:
+        """Whether every row's sensor stands upright (the bodies are vertical cylinders)."""
+        return bool(np.all(self._upright))
+
     def _model(self, row: int) -> LidarModel:
         return self.space.model_types[row // self.space.n]
 
