@@ -167,36 +167,85 @@ def test_set_and_an_option_that_disagree_are_refused(captured_train, tmp_path, c
     assert "disagree" in capsys.readouterr().err and "cfg" not in captured_train
 
 
+def _train_cmd(out: Path, steps: int) -> list[str]:
+    return [sys.executable, "-m", "lidarplace", "train", "--vehicles", "box", "--holdout", "0", "--steps", str(steps),
+            "--eval-every", "0", "--checkpoint-every", "10", "--set", "learning_starts=20", "--set", "batch_size=8",
+            "--set", "point_widths=16", "--set", "actor_hidden=16", "--set", "critic_hidden=16,16",
+            "--points", "32", "--lidar", "vlp16", "--out", str(out)]
+
+
+def _saved_step(path: Path) -> int | None:
+    """The step in a checkpoint file (torch.load, not the CLI's reader), or None."""
+    import torch
+
+    try:
+        return int(torch.load(path, map_location="cpu", weights_only=True)["steps"])
+    except Exception:  # not written yet
+        return None
+
+
+def _interrupt_while_training(cmd: list[str], out: Path, steps: int):
+    """Start ``cmd``, and once it has printed a progress line and saved a checkpoint, SIGINT it
+    while it is certainly inside its training loop: the child is stopped (SIGSTOP) first, and the
+    signal sent only when its checkpoint shows at least 20 steps still to go (it checkpoints every
+    10), then continued. Returns (return code, stderr lines), or None when the run got too far (or
+    finished) before it could be caught in its loop: the caller retries with more steps. Under
+    heavy load a run of 160 steps (2 s quiet) can otherwise finish, or reach its post-loop work,
+    between the test reading a progress line and its signal."""
+    import threading
+
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=_env())
+    lines: list[str] = []
+
+    def read() -> None:  # a thread, so that the pipe never fills while the test waits
+        for line in proc.stderr:
+            lines.append(line)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    progress = re.compile(rf"training: \d+/{steps} steps \(\d+%\)")  # progress lines: no terminal
+    deadline, caught = time.time() + 300, False
+    while time.time() < deadline and proc.poll() is None:
+        if (out / "checkpoint.pt").is_file() and any(progress.match(ln) for ln in list(lines)):
+            os.kill(proc.pid, signal.SIGSTOP)
+            saved = _saved_step(out / "checkpoint.pt")
+            caught = saved is not None and saved <= steps - 20
+            if caught:
+                proc.send_signal(signal.SIGINT)  # pending until SIGCONT: it lands inside the loop
+            os.kill(proc.pid, signal.SIGCONT)
+            break
+        time.sleep(0.02)
+    else:
+        if proc.poll() is None:
+            proc.kill()
+            pytest.fail(f"no progress line and checkpoint within 300 s: {lines}")
+    proc.wait(timeout=300)
+    reader.join(timeout=60)
+    return (proc.returncode, lines) if caught else None
+
+
 def test_ctrl_c_says_where_and_the_same_command_resumes(tmp_path):
     """A real run: SIGINT after some steps exits 130 with its line; the same command says it
     resumed from that step (and only then) and finishes."""
-    out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "lidarplace", "train", "--vehicles", "box", "--holdout", "0", "--steps", "160",
-           "--eval-every", "0", "--checkpoint-every", "10", "--set", "learning_starts=20", "--set", "batch_size=8",
-           "--set", "point_widths=16", "--set", "actor_hidden=16", "--set", "critic_hidden=16,16",
-           "--points", "32", "--lidar", "vlp16", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=_env())
-    lines = []
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        line = proc.stderr.readline()
-        lines.append(line)
-        if re.match(r"training: \d+/160 steps \((1\d|2\d)%\)", line):  # progress lines, no terminal
+    for attempt, steps in enumerate((160, 640, 2560)):
+        out = tmp_path / f"run{attempt}"
+        cmd = _train_cmd(out, steps)
+        interrupted = _interrupt_while_training(cmd, out, steps)
+        if interrupted is not None:
             break
     else:
-        proc.kill()
-        pytest.fail(f"no progress lines: {lines}")
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130
-    last = [ln for ln in err.strip().splitlines() if ln.strip()][-1]
+        pytest.fail("the run finished its loop before it could be interrupted, three times")
+    code, lines = interrupted
+    err = "".join(lines)
+    assert code == 130, err
+    last = [ln for ln in lines if ln.strip()][-1].strip()
     m = re.fullmatch(r"interrupted at step (\d+); run the same command to resume", last)
     assert m, err
     step = int(m.group(1))
-    assert 10 <= step < 160 and "Traceback" not in err
-    assert not any("resum" in ln for ln in lines)  # a fresh run never says it resumed
-    again = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
+    assert 10 <= step < steps and "Traceback" not in err
+    assert not any("resuming" in ln or "resumed" in ln for ln in lines)  # a fresh run never says it resumed
+    again = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=900)
     assert again.returncode == 0, again.stderr
-    assert f"resuming the run in {out} at step {step} of 160" in again.stderr
+    assert f"resuming the run in {out} at step {step} of {steps}" in again.stderr
     assert f"resumed the run in {out} at step {step}" in " ".join(again.stdout.split())  # Rich wraps lines
-    assert read_result(out)["steps"] == 160
+    assert read_result(out)["steps"] == steps
