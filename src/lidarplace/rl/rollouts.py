@@ -68,10 +68,11 @@ class RolloutPool:
     def __init__(self, specs: Sequence[dict], kwargs: dict, workers: int, address: str | None = None):
         import ray
 
+        from .ray_start import init_ray
+
         self._started = not ray.is_initialized()
         if self._started:  # an embedded local Ray with a CPU per actor (the learner runs beside them)
-            kwargs = {"address": address} if address else {"num_cpus": workers}
-            ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **kwargs)
+            init_ray(**({"address": address} if address else {"num_cpus": workers}))
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(RewardWorker)
         self.actors = [actor.remote(list(specs), kwargs) for _ in range(workers)]
         self.workers = workers

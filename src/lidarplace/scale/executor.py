@@ -63,7 +63,9 @@ def start_ray(options: RayOptions) -> bool:
         check_address(options.address)
     if ray.is_initialized():
         return False
-    kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+    from ..rl.ray_start import init_ray
+
+    kwargs: dict[str, Any] = {}
     if options.address:
         kwargs["address"] = options.address
     else:
@@ -71,7 +73,7 @@ def start_ray(options: RayOptions) -> bool:
         if options.object_store_mb:
             kwargs["object_store_memory"] = int(options.object_store_mb) * 1024 * 1024
     try:
-        ray.init(**kwargs)
+        init_ray(**kwargs)
     except ConnectionError as exc:
         raise InputError(f"--address {options.address}: no Ray cluster there ({exc})") from None
     return True
