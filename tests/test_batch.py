@@ -174,6 +174,22 @@ def test_batch_place_matches_single_place(tmp_path, capsys):
         assert row["score"] == single["score"] and row["method"] == "policy"
 
 
+def test_batch_place_refine_matches_single_place_refine(tmp_path, capsys):
+    """--refine on every vehicle: the refined answer of the single `place --refine`, and its full score."""
+    settings = {"policy": "default", "k": 4, "refine": True, "refine_budget": "3000"}
+    result = run_batch(BatchConfig("place", "box", settings, seed=1), tmp_path / "b", LocalExecutor())
+    (row,) = result["rows"]
+    assert row["status"] == "ok", row["error"]
+    assert row["method"] == "policy + polish + refine"
+    capsys.readouterr()
+    assert main(["place", "--policy", "default", "--vehicle", "box", "--k", "4", "--seed", "1", "--refine",
+                 "--refine-budget", "3000", "--json"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert row["score"] == single["score"] and row["mounts"] == single["mounts"]
+    again = lp.evaluate("box", [lp.Mount(**m) for m in row["mounts"]], lidar=single["lidar"])
+    assert again.score == pytest.approx(row["score"], abs=1e-12)
+
+
 def test_chunked_cache_equals_serial_cache(ray_local):
     from lidarplace.optimize import CoverageCache, SearchSpace, SpaceConfig
     from lidarplace.scale.coverage import build_cache_chunked

@@ -107,7 +107,7 @@ def _place(vehicle, spec, settings: dict, seed: int) -> tuple[dict, dict]:
     if settings.get("refine"):
         from ..rl.refine import refine_placement
 
-        data["refined"] = refine_placement(placed["env"], placed["mounts"], method="local",
+        data["refined"] = refine_placement(placed["env"], placed["mounts"],
                                            budget=settings.get("refine_budget", "300000,60s"), seed=seed)
     config = {"command": "place", "vehicle": spec.spec, "policy": policy, "k": settings.get("k", 4),
               "refine": bool(settings.get("refine")), "one_pass": bool(settings.get("one_pass", False)),
