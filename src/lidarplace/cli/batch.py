@@ -167,7 +167,7 @@ def batch_place(
     vehicles: VehiclesOpt = "library",
     policy: Annotated[str, typer.Option(help="`default` (shipped), a training run directory, or a policy file (on every worker).")] = "default",
     k: KOpt = 4,
-    refine: Annotated[bool, typer.Option("--refine", help="Polish each placement (local search, then full-score refinement).")] = False,
+    refine: Annotated[bool, typer.Option("--refine", help="Then refine each placement as `place --refine` does (local search over every 5 cm mount candidate, then full-score refinement).")] = False,
     one_pass: Annotated[bool, typer.Option("--one-pass", help="The policy's raw answer on each vehicle: one forward pass, no polish (as `place --one-pass`).")] = False,
     lidar: Annotated[Optional[str], typer.Option("--lidar", "-l", help="LiDAR preset (default: the policy's).")] = None,
     executor: ExecutorOpt = "ray",

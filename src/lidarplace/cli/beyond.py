@@ -65,7 +65,7 @@ def budget(
     regions: RegionsOpt = "roof",
     spacing: SpacingOpt = 0.25,
     min_points: MinPointsOpt = 5,
-    max_blind: Annotated[Optional[str], typer.Option("--max-blind", help="Side constraint R:A: blind ground within R m at most A m^2 (footprint included).")] = None,
+    max_blind: Annotated[Optional[str], typer.Option("--max-blind", help="Side constraint R:A (e.g. 10:40): at most A m^2 of blind ground within R m, footprint included.")] = None,
     pareto: Annotated[bool, typer.Option("--pareto/--no-pareto", help="Also the Pareto front of cost against score over the budgets up to --budget.")] = False,
     time_limit: TimeOpt = 60.0,
     seed: SeedOpt = 0,
@@ -74,7 +74,7 @@ def budget(
     no_progress: NoProgressOpt = False,
 ) -> None:
     """Which sensors to buy and where to mount them: the best score within a budget, or the cheapest rig
-    reaching a score, solved exactly (MILP) over positions x models, with a certificate."""
+    reaching a score, as a MILP over positions x models, with its certificate (bound, gap, proved or not)."""
     from ..errors import InputError
     from ..optimize.beyond_run import run_budget
     from ..runio import to_json, write_run

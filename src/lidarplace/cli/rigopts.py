@@ -18,7 +18,7 @@ RigOriginOpt = Annotated[Optional[str], typer.Option(
 MaybeVehicleOpt = Annotated[Optional[str], typer.Option(
     "--vehicle", "-v", help="Library name (see `lidarplace vehicles`), `box`, or a mesh file (default: box, or the rig's).")]
 MaybeLidarOpt = Annotated[Optional[str], typer.Option(
-    "--lidar", "-l", help="LiDAR preset (thesis, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128), "
+    "--lidar", "-l", help="LiDAR preset (thesis, geneticopt, carla-default, vlp16, hdl32e, hdl64e, os1-64, os1-128), "
                           "carla:ATTR=V,... or a JSON of CARLA attributes (default: thesis, or the rig's).")]
 
 log = logging.getLogger(__name__)

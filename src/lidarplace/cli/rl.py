@@ -195,7 +195,7 @@ def place(
     policy: Annotated[str, typer.Option(help="`default` (shipped), a training run directory, or a policy file.")] = "default",
     k: KOpt = 4,
     points: Annotated[Optional[int], typer.Option("--points", help="Surface points to observe (must be the policy's; default: the policy's).")] = None,
-    refine: Annotated[bool, typer.Option("--refine", help="Polish the policy's answer: the optimizers' 1-swap local search on 5 cm mount candidates, then their full-score (occlusion-aware) refinement.")] = False,
+    refine: Annotated[bool, typer.Option("--refine", help="Then refine the answer (after the polish, or the one pass): the optimizers' 1-swap local search over every 5 cm mount candidate, then their full-score (occlusion-aware) refinement.")] = False,
     refine_budget: Annotated[str, typer.Option(help="Budget of --refine: evaluations, Ns seconds, or both.")] = "300000,60s",
     one_pass: Annotated[bool, typer.Option("--one-pass", help="The policy's raw answer: one forward pass, fully evaluated, no polish (see lidarplace.rl.polish).")] = False,
     samples: Annotated[int, typer.Option(min=1, help="Policy views to evaluate (fresh point samples, the vehicle turned and mirrored); the best full score is kept.")] = 1,

@@ -14,7 +14,7 @@ from .common import AddressOpt, JsonOpt, KOpt, SeedOpt, console
 @app.command()
 def sweep(
     out: Annotated[Path, typer.Option("--out", "-o", help="Sweep folder (trials, tables, figure); an existing one resumes.")],
-    space: Annotated[Optional[Path], typer.Option("--space", help="SPACE.toml: one table per hyperparameter (type, low/high or values) and an optional [fixed].")] = None,
+    space: Annotated[Optional[Path], typer.Option("--space", help="SPACE.toml: one table per hyperparameter (type, low/high or values) and an optional \\[fixed] table of settings every trial shares.")] = None,
     preset: Annotated[Optional[str], typer.Option("--preset", help="A built-in space: thesis-sensitivity (learning rates, noise decay, batch size, network, points).")] = None,
     trials: Annotated[int, typer.Option("--trials", help="Trials in all.")] = 16,
     steps: Annotated[int, typer.Option("--steps", help="Training steps of a trial that runs to the end.")] = 2000,
