@@ -79,6 +79,16 @@ def test_cli_family(tmp_path, capsys):
     assert data["certificate"]["score"] == pytest.approx(min(r["family_score"] for r in data["family"]))
 
 
+def test_cli_family_table_rounds_like_its_rows(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "400")
+    out = tmp_path / "fam"
+    assert main(["family", "--vehicles", ",".join(VARIANTS[:2]), "--k", "1", "--lidar", "carla-default",
+                 "--spacing", "0.5", "--out", str(out), "--no-progress"]) == 0
+    shown = capsys.readouterr().out
+    cert = json.loads((out / "result.json").read_text())["certificate"]
+    assert f"score {cert['score']:.5f}, bound {cert['bound']:.5f}, proved optimal" in shown
+
+
 @pytest.mark.parametrize("args", [["--vehicles", "box"], ["--vehicles", "box,nosuchcar"],
                                   ["--vehicles", "box,vehicle.audi.tt", "--aggregate", "median"]])
 def test_cli_family_bad_input(args, capsys):

@@ -157,8 +157,9 @@ def family(
         return
     con = console()
     cert = result["certificate"]
+    bound = "none" if cert["bound"] is None else f"{cert['bound']:.5f}"
     con.print(f"family rig ({aggregate} over {len(result['family'])} vehicles): score {cert['score']:.5f}, "
-              f"bound {cert['bound']}, {'proved optimal' if cert['proved'] else 'not proved'} ({cert['objective']})")
+              f"bound {bound}, {'proved optimal' if cert['proved'] else 'not proved'} ({cert['objective']})")
     for r in result["family"]:
         con.print(f"  {r['vehicle']}: family {r['family_score']:.5f}, own optimum {r['own_score']:.5f}, loss {r['loss']:.5f}"
                   f"{'' if r['own_proved'] else ' (own optimum not proved)'}")
