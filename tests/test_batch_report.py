@@ -9,12 +9,17 @@ import re
 from lidarplace.cli import main
 
 
-def test_batch_report(tmp_path):
+def test_batch_report(tmp_path, capsys):
     out = tmp_path / "b"
     assert main(["batch", "optimize", "--vehicles", "box,vehicle.audi.tt,nope", "--k", "2", "--refine", "0",
                  "--executor", "local", "--out", str(out), "--no-progress", "--json"]) == 0
     rows = json.loads((out / "results.json").read_text())["rows"]
+    capsys.readouterr()
     assert main(["report", str(out), "--no-progress"]) == 0
+    said = re.search(r"report written to .*report\.html \((\d+(?:\.\d)?) (kB|MB)\)", " ".join(capsys.readouterr().out.split()))
+    size = (out / "report.html").stat().st_size  # the size it states is the file's, in a unit it can be read in
+    assert said and float(said[1]) > 0
+    assert abs(float(said[1]) * {"kB": 1e3, "MB": 1e6}[said[2]] - size) <= 0.05 * size
     page = (out / "report.html").read_text()
     assert "sortTable" in page and page.count('onclick="sortTable(this)"') == 7
     body = page[page.index("<tbody>"):page.index("</tbody>")]

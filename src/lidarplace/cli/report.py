@@ -50,5 +50,9 @@ def report(
         path = write(run_dir, out)
         if update is not None:
             update(1, 1)
-    size = path.stat().st_size / 1e6
-    console().print(f"report written to {path} ({size:.1f} MB)")
+    console().print(f"report written to {path} ({size_text(path.stat().st_size)})")
+
+
+def size_text(n_bytes: int) -> str:
+    """A file size as people read it: 5.4 MB, 42 kB (a small report said "0.0 MB")."""
+    return f"{n_bytes / 1e6:.1f} MB" if n_bytes >= 1_000_000 else f"{max(1, round(n_bytes / 1e3))} kB"
