@@ -20,7 +20,8 @@ NOTICE = "Token authentication is enabled"
 
 
 def _env() -> dict:
-    return {**os.environ, "PYTHONPATH": str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return {**os.environ, "PYTHONPATH": str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""),
+            "RAY_DEFAULT_OBJECT_STORE_MAX_MEMORY_BYTES": str(300 * 1024 * 1024)}  # a small object store
 
 
 class _Keep(logging.Handler):
