@@ -65,7 +65,7 @@ def budget(
     regions: RegionsOpt = "roof",
     spacing: SpacingOpt = 0.25,
     min_points: MinPointsOpt = 5,
-    max_blind: Annotated[Optional[str], typer.Option("--max-blind", help="Side constraint R:A: blind ground within R m at most A m^2 (footprint included).")] = None,
+    max_blind: Annotated[Optional[str], typer.Option("--max-blind", help="Side constraint R:A (e.g. 10:40): at most A m^2 of blind ground within R m, footprint included.")] = None,
     pareto: Annotated[bool, typer.Option("--pareto/--no-pareto", help="Also the Pareto front of cost against score over the budgets up to --budget.")] = False,
     time_limit: TimeOpt = 60.0,
     seed: SeedOpt = 0,
@@ -74,7 +74,7 @@ def budget(
     no_progress: NoProgressOpt = False,
 ) -> None:
     """Which sensors to buy and where to mount them: the best score within a budget, or the cheapest rig
-    reaching a score, solved exactly (MILP) over positions x models, with a certificate."""
+    reaching a score, as a MILP over positions x models, with its certificate (bound, gap, proved or not)."""
     from ..errors import InputError
     from ..optimize.beyond_run import run_budget
     from ..runio import to_json, write_run
@@ -157,8 +157,9 @@ def family(
         return
     con = console()
     cert = result["certificate"]
+    bound = "none" if cert["bound"] is None else f"{cert['bound']:.5f}"
     con.print(f"family rig ({aggregate} over {len(result['family'])} vehicles): score {cert['score']:.5f}, "
-              f"bound {cert['bound']}, {'proved optimal' if cert['proved'] else 'not proved'} ({cert['objective']})")
+              f"bound {bound}, {'proved optimal' if cert['proved'] else 'not proved'} ({cert['objective']})")
     for r in result["family"]:
         con.print(f"  {r['vehicle']}: family {r['family_score']:.5f}, own optimum {r['own_score']:.5f}, loss {r['loss']:.5f}"
                   f"{'' if r['own_proved'] else ' (own optimum not proved)'}")
