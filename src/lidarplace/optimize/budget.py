@@ -44,10 +44,19 @@ class SolveConfig:
     """Seconds per solve; at the limit the best answer, the bound and the gap are reported."""
     mip_rel_gap: float = 1e-6
     """Relative gap at which HiGHS stops and calls an answer optimal."""
+    search_share: float = 0.15
+    """Budget problems of %LO_k: share of the time limit for the greedy and swaps per count vector of
+    the prices (:mod:`.budget_search`), before the MILP."""
+    lagrange_share: float = 0.4
+    """Budget problems of %LO_k: share of the time limit for the Lagrangian bound (:mod:`.lagrange`),
+    before the MILP; the certificate takes the lesser bound. 0: HiGHS's bound alone."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.time_limit) and self.time_limit > 0):
             raise InputError(f"time limit must be positive seconds, got {self.time_limit!r}")
+        if not (0 <= self.search_share and 0 <= self.lagrange_share and self.search_share + self.lagrange_share < 1):
+            raise InputError(f"search and Lagrangian shares of the time limit must be >= 0 and sum below 1, got "
+                             f"{self.search_share!r} and {self.lagrange_share!r}")
 
 
 class Program:
@@ -164,19 +173,48 @@ def separation_rows(n: int, n_types: int, cliques=()) -> sp.csr_matrix:
 
 
 def certificate(objective: str, score: float, res, sign: float, constant: float, candidates: int, seconds: float,
-                config: SolveConfig) -> dict:
-    """The certificate: the answer's score, HiGHS's bound on ``objective`` and whether the gap closes."""
-    bound = None
-    dual = getattr(res, "mip_dual_bound", None)
+                config: SolveConfig, extra: dict | None = None) -> dict:
+    """The certificate: the answer's score, the bound on ``objective`` (HiGHS's dual bound, or the
+    lesser Lagrangian bound ``extra``, maximisation only) and whether the gap closes."""
+    bound, source = None, None
+    dual = None if res is None else getattr(res, "mip_dual_bound", None)
     if dual is not None and np.isfinite(dual):
-        bound = sign * float(dual) / SCALE + constant
+        bound, source = sign * float(dual) / SCALE + constant, "milp"
+    if extra is not None and sign < 0 and math.isfinite(extra["bound"]) and (bound is None or extra["bound"] < bound):
+        bound, source = float(extra["bound"]), "lagrangian"
     if bound is not None:  # a bound is never on the wrong side of a known answer (rounding)
         bound = max(bound, score) if sign < 0 else min(bound, score)
     gap = None if bound is None else abs(bound - score) / max(abs(bound), 1e-12)
-    proved = bool(res.status == 0 and gap is not None and gap <= config.mip_rel_gap * 1.01 + 1e-9)
-    return {"objective": objective, "score": float(score), "bound": bound, "gap": gap, "proved": proved,
-            "candidates": int(candidates), "seconds": float(seconds),
-            "status": "optimal" if res.status == 0 else ("time limit" if res.status == 1 else str(res.message))}
+    closes = gap is not None and gap <= config.mip_rel_gap * 1.01 + 1e-9
+    proved = bool(closes and (source == "lagrangian" or res.status == 0))
+    status = "bound met" if res is None else ("optimal" if res.status == 0 else
+                                                ("time limit" if res.status == 1 else str(res.message)))
+    out = {"objective": objective, "score": float(score), "bound": bound, "gap": gap, "proved": proved,
+           "candidates": int(candidates), "seconds": float(seconds), "status": status, "bound_by": source}
+    if extra is not None:
+        out["lagrangian"] = {k: extra[k] for k in ("bound", "vectors", "rounds", "seconds")}
+    return out
+
+
+def _feasible_start(table: Table, prices, separation, budget: float, max_sensors, side, config: SolveConfig):
+    """A rig within the budget meeting the side constraints (None if none found): greedily reach each
+    side constraint, then the objective; without side constraints also the best rig per count vector."""
+    start = np.zeros(table.n_candidates, dtype=bool)
+    for _, t, least in side:
+        reached = greedy_budget(t, prices, separation, budget, max_sensors, start=start, until=least)
+        if t.score(reached) < least - 1e-12 and len(side) == 1:  # the side objective's own optimum, then
+            reached = solve_budget(t, prices, separation, budget, max_sensors=max_sensors, config=config)["chosen"]
+        start = reached
+        if t.score(start) < least - 1e-12:
+            return None
+    start = greedy_budget(table, prices, separation, budget, max_sensors, start=start if side else None)
+    if not side and table.kind == "levels" and config.search_share > 0:
+        from .budget_search import search_by_counts
+
+        other = search_by_counts(table, prices, separation, budget, max_sensors, config.time_limit * config.search_share)
+        if other is not None and table.score(other) > table.score(start):
+            start = other
+    return start
 
 
 def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | None = None, budget: float | None = None,
@@ -208,29 +246,29 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         prog._row(sp.csr_matrix(SCALE * c_i[None, :]), SCALE * (least - k_i) - 1e-7, np.inf)
     coef, const = prog.score_row(idx)
     prog.add_x_row(prices, -np.inf, float(budget))
-    start = np.zeros(J, dtype=bool)
-    for _, t, least in side:  # a feasible start: reach each side constraint greedily, then the objective
-        reached = greedy_budget(t, prices, separation, float(budget), max_sensors, start=start, until=least)
-        if t.score(reached) < least - 1e-12 and len(side) == 1:  # the side objective's own optimum, then
-            reached = solve_budget(t, prices, separation, budget, max_sensors=max_sensors, config=config)["chosen"]
-        start = reached
-        if t.score(start) < least - 1e-12:
-            start = None
-            break
-    if start is not None:
-        start = greedy_budget(table, prices, separation, float(budget), max_sensors, start=start if side else None)
-    res = prog.solve(-SCALE * coef, config)
+    start = _feasible_start(table, prices, separation, float(budget), max_sensors, side, config)
+    lag = None
+    if config.lagrange_share > 0:  # every rig within the budget, side constraints dropped: still a bound
+        from .lagrange import LagrangeConfig, lagrangian_bound
+
+        best = -math.inf if start is None else table.score(start)
+        lag = lagrangian_bound(table, prices, float(budget), max_sensors, best, start,
+                               LagrangeConfig(seconds=config.time_limit * config.lagrange_share))
+    res = None
+    if lag is None or start is None or lag["bound"] > table.score(start) * (1 + config.mip_rel_gap):
+        left = config.time_limit - (time.perf_counter() - t0)
+        res = prog.solve(-SCALE * coef, SolveConfig(max(left, 0.05 * config.time_limit), config.mip_rel_gap))
     seconds = time.perf_counter() - t0
     chosen, source = start, "greedy"
-    if res.x is not None:
+    if res is not None and res.x is not None:
         milp_chosen = np.asarray(res.x[:J]) > 0.5
         if start is None or (prices[milp_chosen].sum() <= budget + 1e-9 and table.score(milp_chosen) >= table.score(start) - 1e-12):
             chosen, source = milp_chosen, "milp"
     if chosen is None:
-        raise InputError(f"no rig within the budget {budget:g} meets the side constraints ({res.message})")
+        raise InputError(f"no rig within the budget {budget:g} meets the side constraints ({'no MILP' if res is None else res.message})")
     score = table.score(chosen)
-    cert = certificate(table.name, score, res, -1.0, const, J, seconds, config)
-    cert["answer"] = source  # the MILP's, or the cost-benefit greedy's where the MILP's was worse at the time limit
+    cert = certificate(table.name, score, res, -1.0, const, J, seconds, config, lag)
+    cert["answer"] = source  # the MILP's, or the greedy's (or search's) where the MILP's was worse or not run
     cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for _, t, least in side]
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
 

@@ -1,0 +1,107 @@
+"""Good answers to the budget problem on large candidate sets, where the MILP's root does not finish:
+a greedy per count vector of the price classes (how many sensors of each price), then swaps.
+
+The cost-benefit greedy of :func:`lidarplace.optimize.budget.greedy_budget` ranks by gain per price,
+so it fills a budget with cheap sensors: on the benchmark's ellipsoid car (vlp16 at 4000,
+carla-default at 1500, budget 11000) it buys 1 + 4 for %LO_4 0.5841, while 2 + 2 reach 0.6201.
+Here each maximal count vector (:func:`lidarplace.optimize.lagrange.count_vectors`) gets its own
+greedy by plain gain, then a local search that replaces one sensor by the best one of its price class
+while the score rises. Separation rows are respected throughout (the same rows as the MILP's).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from .lagrange import count_vectors
+from .objectives import Table
+
+
+def _blocked(sep: sp.csr_matrix, sep_t: sp.csr_matrix, chosen: np.ndarray) -> np.ndarray:
+    """(J,) bool: candidates sharing a separation row with a chosen one (the chosen ones too)."""
+    if sep.shape[0] == 0 or not chosen.any():
+        return chosen.copy()
+    used = np.asarray(sep[:, chosen].sum(axis=1)).ravel() > 0
+    return (np.asarray(sep_t[:, used].sum(axis=1)).ravel() > 0) | chosen
+
+
+def greedy_counts(table: Table, classes: list[np.ndarray], counts: np.ndarray, sep: sp.csr_matrix,
+                  sep_t: sp.csr_matrix, first: int | None = None) -> np.ndarray:
+    """Add the best-gain candidate of a class with sensors left, until every count is used (or nothing
+    fits); ``first``: fill that class before the others. classes : per price the candidate indices;
+    counts : (P,). Returns (J,) bool."""
+    J = table.n_candidates
+    chosen = np.zeros(J, dtype=bool)
+    left = np.array(counts, dtype=np.int64)
+    member = np.full(J, -1)
+    for i, cls in enumerate(classes):
+        member[cls] = i
+    while left.sum() > 0:
+        ok = ~_blocked(sep, sep_t, chosen) & (member >= 0)
+        open_ = [first] if first is not None and left[first] > 0 else np.flatnonzero(left > 0)
+        ok &= np.isin(member, open_)
+        if not ok.any():
+            break
+        gain = np.where(ok, table.gains(chosen), -np.inf)
+        j = int(np.argmax(gain))
+        chosen[j] = True
+        left[member[j]] -= 1
+    return chosen
+
+
+def swap_search(table: Table, chosen: np.ndarray, classes: list[np.ndarray], sep: sp.csr_matrix,
+                sep_t: sp.csr_matrix, deadline: float) -> np.ndarray:
+    """Replace one chosen sensor by the best of its price class (at the set without it) while the score
+    rises, until no swap helps or the deadline. Returns (J,) bool."""
+    chosen = chosen.copy()
+    member = np.full(table.n_candidates, -1)
+    for i, cls in enumerate(classes):
+        member[cls] = i
+    current = table.score(chosen)
+    improved = True
+    while improved and time.perf_counter() < deadline:
+        improved = False
+        for j in np.flatnonzero(chosen):
+            rest = chosen.copy()
+            rest[j] = False
+            ok = ~_blocked(sep, sep_t, rest) & (member == member[j])
+            gain = np.where(ok, table.gains(rest), -np.inf)
+            k = int(np.argmax(gain))
+            rest[k] = True
+            value = table.score(rest)
+            if k != j and value > current + 1e-12:
+                chosen, current, improved = rest, value, True
+                break
+    return chosen
+
+
+def search_by_counts(table: Table, prices: np.ndarray, separation, budget: float, max_sensors: int | None = None,
+                     seconds: float = 10.0) -> np.ndarray | None:
+    """The best of a greedy and swaps per maximal count vector within ``budget``.
+
+    prices : (J,); separation : (r, J) rows of at most one sensor, or None. Returns (J,) bool, or None
+    when the count vectors are too many to try (many distinct prices).
+    """
+    deadline = time.perf_counter() + seconds
+    classes, vectors = count_vectors(np.asarray(prices, dtype=np.float64), float(budget), max_sensors)
+    if len(vectors) == 0 or len(vectors) > 64:
+        return None
+    J = table.n_candidates
+    sep = sp.csr_matrix(separation) if separation is not None and separation.shape[0] else sp.csr_matrix((0, J))
+    sep_t = sep.T.tocsr()
+    best, best_score = None, -np.inf
+    for i, counts in enumerate(vectors):
+        share = (deadline - time.perf_counter()) / (len(vectors) - i) / 2
+        for first in (None, int(np.argmax(np.unique(prices) * (counts > 0)))):  # any class; the dearest first
+            chosen = greedy_counts(table, classes, counts, sep, sep_t, first)
+            chosen = swap_search(table, chosen, classes, sep, sep_t, time.perf_counter() + share)
+            value = table.score(chosen)
+            if value > best_score:
+                best, best_score = chosen, value
+    return best
+
+
+__all__ = ["greedy_counts", "search_by_counts", "swap_search"]
