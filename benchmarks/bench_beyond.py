@@ -52,7 +52,7 @@ def _metrics(report) -> None:
 
 def _budget(report) -> None:
     from lidarplace.optimize.beyond_run import candidates
-    from lidarplace.optimize.budget import SolveConfig, separation_rows, solve_budget
+    from lidarplace.optimize.budget import SolveConfig, greedy_budget, separation_rows, solve_budget
     from lidarplace.optimize.milp import clique_cover
     from lidarplace.optimize.objectives import candidate_table, parse_objective
 
@@ -67,14 +67,41 @@ def _budget(report) -> None:
     t0 = time.perf_counter()
     table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
     report(f"budget: {space.n} positions x 2 models, casting the candidates", time.perf_counter() - t0, "s")
+    _coarse_unions(report, table, space)
     sep = separation_rows(space.n, 2, clique_cover(space))
     t1 = time.perf_counter()
     answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=60.0))
     seconds = time.perf_counter() - t1
     cert = answer["certificate"]
     gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
-    report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {gap})",
-           seconds if cert["proved"] else float("inf"), "s", 60.0)
+    report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {gap}, "
+           f"bound by {cert['bound_by']})", seconds if cert["proved"] else float("inf"), "s", 60.0)
+    report("budget: certificate gap at the 60 s limit", float("nan") if cert["gap"] is None else cert["gap"], "")
+    report("budget: answer's %LO_4 (cached)", answer["score"], "")
+    report("budget: its bound", float("nan") if cert["bound"] is None else cert["bound"], "")
+    report("budget: cost-benefit greedy's %LO_4 (the answer before count vectors)",
+           table.score(greedy_budget(table, prices, sep, 11000.0)), "")
+    for row in cert.get("lagrangian", {}).get("vectors", []):
+        counts = " + ".join(f"{n} at {p}" for p, n in row["counts"].items())
+        report(f"budget: Lagrangian bound with {counts} (closed: {row['closed']})", row["bound"], "")
+
+
+def _coarse_unions(report, table, space) -> None:
+    """The coarse-to-fine relaxation's premise, measured: a group of nearby roof candidates of one
+    model seeing the union of its members' cells. Mean over groups of (union weight / best member's)."""
+    vis = table.matrix.T.tocsr() > 0  # (J, G)
+    w = table.weights
+    for size in (0.1, 0.2):
+        _, group = np.unique(np.floor(np.asarray(space.anchor)[:, :2] / size).astype(int), axis=0, return_inverse=True)
+        group = group.ravel()
+        for t, name in enumerate(("vlp16", "carla-default")):
+            ratios = []
+            for g in range(group.max() + 1):
+                rows = vis[np.flatnonzero(group == g) + t * space.n]
+                member = np.asarray(rows @ w).max()
+                ratios.append(float(w[np.asarray(rows.sum(axis=0)).ravel() > 0].sum()) / member)
+            report(f"budget: {size:g} m groups of {name} roof candidates, union / best member (mean)",
+                   float(np.mean(ratios)), "x")
 
 
 def run(report) -> None:

@@ -114,7 +114,10 @@ def _print_budget(result: dict) -> None:
     con.print(mounts_table(result["mounts"], f"rig on {result['vehicle']['name']}: " + ", ".join(result["lidars"])))
     con.print(f"cost {result['cost']:g}   score {result['score']:.5f} ({cert['objective']})   full score {result['score_full']:.5f}")
     bound = "none" if cert["bound"] is None else f"{cert['bound']:.6g}"
-    label = "proved optimal" if cert["proved"] else f"not proved (gap {cert['gap']})"
+    if cert.get("bound_by"):  # whose bound it is: HiGHS's dual bound or the Lagrangian one
+        bound += " (Lagrangian)" if cert["bound_by"] == "lagrangian" else " (HiGHS)"
+    gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
+    label = "proved optimal" if cert["proved"] else f"not proved (gap {gap})"
     con.print(f"MILP over {cert['candidates']} candidates: bound {bound}, {label}, {cert['seconds']:.1f} s")
     for p in result.get("pareto", []):
         con.print(f"  pareto: budget {p['budget']:g} -> cost {p['cost']:g}, score {p['score']:.5f} [{p['label']}]"

@@ -16,7 +16,12 @@ m^2 as a seen-disc fraction of at least 1 - A / (pi R^2)) add one row each.
 The min-cost mode is a binary search over the affordable totals, each step a budget MILP.
 
 The certificate is of the MILP's own objective (the table's cached score: vehicle occlusion only),
-with HiGHS's dual bound; the answer is then re-scored with the other sensors' bodies (``score_full``).
+with the lesser of HiGHS's dual bound and, for %LO_k, a Lagrangian bound per count vector of the
+prices (:mod:`.lagrange`: valid at every step, and cheap where HiGHS's root LP does not finish
+within the limit); both hold for every rig within the budget on the candidate set. Before the MILP,
+for %LO_k, a greedy and swaps per count vector (:mod:`.budget_search`) give the start; when the
+Lagrangian bound meets it, the MILP is not run. The answer is then re-scored with the other sensors'
+bodies (``score_full``).
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ class SolveConfig:
     """Seconds per solve; at the limit the best answer, the bound and the gap are reported."""
     mip_rel_gap: float = 1e-6
     """Relative gap at which HiGHS stops and calls an answer optimal."""
-    search_share: float = 0.15
+    search_share: float = 0.25
     """Budget problems of %LO_k: share of the time limit for the greedy and swaps per count vector of
     the prices (:mod:`.budget_search`), before the MILP."""
     lagrange_share: float = 0.4

@@ -6,7 +6,8 @@ so it fills a budget with cheap sensors: on the benchmark's ellipsoid car (vlp16
 carla-default at 1500, budget 11000) it buys 1 + 4 for %LO_4 0.5841, while 2 + 2 reach 0.6201.
 Here each maximal count vector (:func:`lidarplace.optimize.lagrange.count_vectors`) gets its own
 greedy by plain gain, then a local search that replaces one sensor by the best one of its price class
-while the score rises. Separation rows are respected throughout (the same rows as the MILP's).
+while the score rises; then greedies from seeds spread over the roof while time is left (there:
+0.6216 after about 40 restarts). Separation rows are respected throughout (the same rows as the MILP's).
 """
 
 from __future__ import annotations
@@ -29,16 +30,19 @@ def _blocked(sep: sp.csr_matrix, sep_t: sp.csr_matrix, chosen: np.ndarray) -> np
 
 
 def greedy_counts(table: Table, classes: list[np.ndarray], counts: np.ndarray, sep: sp.csr_matrix,
-                  sep_t: sp.csr_matrix, first: int | None = None) -> np.ndarray:
+                  sep_t: sp.csr_matrix, first: int | None = None, seed: int | None = None) -> np.ndarray:
     """Add the best-gain candidate of a class with sensors left, until every count is used (or nothing
-    fits); ``first``: fill that class before the others. classes : per price the candidate indices;
-    counts : (P,). Returns (J,) bool."""
+    fits); ``first``: fill that class before the others; ``seed``: a candidate chosen before the rest.
+    classes : per price the candidate indices; counts : (P,). Returns (J,) bool."""
     J = table.n_candidates
     chosen = np.zeros(J, dtype=bool)
     left = np.array(counts, dtype=np.int64)
     member = np.full(J, -1)
     for i, cls in enumerate(classes):
         member[cls] = i
+    if seed is not None and left[member[seed]] > 0:
+        chosen[seed] = True
+        left[member[seed]] -= 1
     while left.sum() > 0:
         ok = ~_blocked(sep, sep_t, chosen) & (member >= 0)
         open_ = [first] if first is not None and left[first] > 0 else np.flatnonzero(left > 0)
@@ -78,9 +82,25 @@ def swap_search(table: Table, chosen: np.ndarray, classes: list[np.ndarray], sep
     return chosen
 
 
+def _runs(classes: list[np.ndarray], vectors: np.ndarray, unit_prices: np.ndarray, restarts: int) -> list[tuple]:
+    """(vector, first class, seed) per run: per vector the plain greedy and the dearest class first,
+    then ``restarts`` seeds per vector spread over the dearest class's candidates (their order is the
+    elements' order on the surface, so strides spread them over it)."""
+    runs = []
+    for i, counts in enumerate(vectors):
+        dearest = int(np.argmax(unit_prices * (counts > 0)))
+        runs += [(i, None, None), (i, dearest, None)]
+    for r in range(restarts):
+        for i, counts in enumerate(vectors):
+            cls = classes[int(np.argmax(unit_prices * (counts > 0)))]
+            runs.append((i, None, int(cls[(2 * r + 1) * len(cls) // (2 * restarts)])))
+    return runs
+
+
 def search_by_counts(table: Table, prices: np.ndarray, separation, budget: float, max_sensors: int | None = None,
-                     seconds: float = 10.0) -> np.ndarray | None:
-    """The best of a greedy and swaps per maximal count vector within ``budget``.
+                     seconds: float = 10.0, restarts: int = 8) -> np.ndarray | None:
+    """The best of greedies and swaps per maximal count vector within ``budget`` (see :func:`_runs`),
+    as many runs as ``seconds`` allow (the first two per vector always).
 
     prices : (J,); separation : (r, J) rows of at most one sensor, or None. Returns (J,) bool, or None
     when the count vectors are too many to try (many distinct prices).
@@ -93,14 +113,15 @@ def search_by_counts(table: Table, prices: np.ndarray, separation, budget: float
     sep = sp.csr_matrix(separation) if separation is not None and separation.shape[0] else sp.csr_matrix((0, J))
     sep_t = sep.T.tocsr()
     best, best_score = None, -np.inf
-    for i, counts in enumerate(vectors):
-        share = (deadline - time.perf_counter()) / (len(vectors) - i) / 2
-        for first in (None, int(np.argmax(np.unique(prices) * (counts > 0)))):  # any class; the dearest first
-            chosen = greedy_counts(table, classes, counts, sep, sep_t, first)
-            chosen = swap_search(table, chosen, classes, sep, sep_t, time.perf_counter() + share)
-            value = table.score(chosen)
-            if value > best_score:
-                best, best_score = chosen, value
+    for k, (i, first, seed) in enumerate(_runs(classes, vectors, np.unique(prices), restarts)):
+        if k >= 2 * len(vectors) and time.perf_counter() >= deadline:
+            break
+        chosen = greedy_counts(table, classes, vectors[i], sep, sep_t, first, seed)
+        share = (deadline - time.perf_counter()) / max(2 * len(vectors) - k, 1)  # the first runs share it evenly
+        chosen = swap_search(table, chosen, classes, sep, sep_t, time.perf_counter() + max(share, 0.0))
+        value = table.score(chosen)
+        if value > best_score:
+            best, best_score = chosen, value
     return best
 
 
