@@ -7,7 +7,7 @@ carla-default at 1500, budget 11000) it buys 1 + 4 for %LO_4 0.5841, while 2 + 2
 Here each maximal count vector (:func:`lidarplace.optimize.lagrange.count_vectors`) gets its own
 greedy by plain gain, then a local search that replaces one sensor by the best one of its price class
 while the score rises; then greedies from seeds spread over the roof while time is left (there:
-0.6216 after about 40 restarts). Separation rows are respected throughout (the same rows as the MILP's).
+0.6213 in 15 s on a contended machine). Separation rows are respected throughout (the same rows as the MILP's).
 """
 
 from __future__ import annotations
