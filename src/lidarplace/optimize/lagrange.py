@@ -64,7 +64,7 @@ def count_vectors(prices: np.ndarray, budget: float, max_sensors: int | None = N
     unit_prices = np.unique(prices)
     classes = [np.flatnonzero(prices == p) for p in unit_prices]
     limit = len(prices) if max_sensors is None else int(max_sensors)
-    caps = [min(len(c), limit, int(math.floor(budget / p + 1e-9)) if p > 0 else limit)
+    caps = [min(len(c), limit, math.floor(budget / p + 1e-9) if p > 0 else limit)
             for c, p in zip(classes, unit_prices)]
     if math.prod(c + 1 for c in caps) > 1e6:
         return classes, np.zeros((0, len(unit_prices)), dtype=np.int64)
