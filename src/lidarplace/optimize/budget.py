@@ -202,8 +202,9 @@ def certificate(objective: str, score: float, res, sign: float, constant: float,
 
 
 def _feasible_start(table: Table, prices, separation, budget: float, max_sensors, side, config: SolveConfig):
-    """A rig within the budget meeting the side constraints (None if none found): greedily reach each
-    side constraint, then the objective; without side constraints also the best rig per count vector."""
+    """(rig, its source): a rig within the budget meeting the side constraints (None if none found):
+    greedily reach each side constraint, then the objective; without side constraints also the best
+    rig per count vector (source "search" where it is better than the greedy's)."""
     start = np.zeros(table.n_candidates, dtype=bool)
     for _, t, least in side:
         reached = greedy_budget(t, prices, separation, budget, max_sensors, start=start, until=least)
@@ -211,15 +212,15 @@ def _feasible_start(table: Table, prices, separation, budget: float, max_sensors
             reached = solve_budget(t, prices, separation, budget, max_sensors=max_sensors, config=config)["chosen"]
         start = reached
         if t.score(start) < least - 1e-12:
-            return None
+            return None, "greedy"
     start = greedy_budget(table, prices, separation, budget, max_sensors, start=start if side else None)
     if not side and table.kind == "levels" and config.search_share > 0:
         from .budget_search import search_by_counts
 
         other = search_by_counts(table, prices, separation, budget, max_sensors, config.time_limit * config.search_share)
         if other is not None and table.score(other) > table.score(start):
-            start = other
-    return start
+            return other, "search"
+    return start, "greedy"
 
 
 def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | None = None, budget: float | None = None,
@@ -251,7 +252,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         prog._row(sp.csr_matrix(SCALE * c_i[None, :]), SCALE * (least - k_i) - 1e-7, np.inf)
     coef, const = prog.score_row(idx)
     prog.add_x_row(prices, -np.inf, float(budget))
-    start = _feasible_start(table, prices, separation, float(budget), max_sensors, side, config)
+    start, source = _feasible_start(table, prices, separation, float(budget), max_sensors, side, config)
     lag = None
     if config.lagrange_share > 0:  # every rig within the budget, side constraints dropped: still a bound
         from .lagrange import LagrangeConfig, lagrangian_bound
@@ -264,7 +265,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         left = config.time_limit - (time.perf_counter() - t0)
         res = prog.solve(-SCALE * coef, SolveConfig(max(left, 0.05 * config.time_limit), config.mip_rel_gap))
     seconds = time.perf_counter() - t0
-    chosen, source = start, "greedy"
+    chosen = start
     if res is not None and res.x is not None:
         milp_chosen = np.asarray(res.x[:J]) > 0.5
         if start is None or (prices[milp_chosen].sum() <= budget + 1e-9 and table.score(milp_chosen) >= table.score(start) - 1e-12):
@@ -273,7 +274,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         raise InputError(f"no rig within the budget {budget:g} meets the side constraints ({'no MILP' if res is None else res.message})")
     score = table.score(chosen)
     cert = certificate(table.name, score, res, -1.0, const, J, seconds, config, lag)
-    cert["answer"] = source  # the MILP's, or the greedy's (or search's) where the MILP's was worse or not run
+    cert["answer"] = source  # "milp", or "greedy" / "search" where the MILP's was worse or not run
     cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for _, t, least in side]
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
 
