@@ -23,7 +23,7 @@ from ..lidar import LidarModel
 from ..occupancy import Cylinder, wall_hits
 from ..raycast import RayCaster, body_blocks
 from ..raycast.bodies import sphere_windows
-from .shadow_grid import OpenRays, hidden_cells
+from .shadow_grid import OpenRays, _distinct, hidden_cells
 
 _EDGE = 1e-4
 """Metres on the wall: a hit this close to a cell edge counts for both cells (float32 kernels)."""
@@ -274,8 +274,8 @@ class PairShadows:
     def _compute_model(self, model: LidarModel, shooters: np.ndarray, bodies: np.ndarray):
         """(pair, cell) of the hidden cells of the pairs (shooters[p], bodies[p]), all of shooter ``model``.
 
-        1. the rays of the shooter that the body blocks; 2. their cells that the shooter sees on its
-        own are the candidates; 3. every other ray of the shooter that can land in a candidate cell
+        1. the rays of the shooter that the body blocks; 2. their cells (across an edge too) that the
+        shooter sees on its own are the candidates; 3. every other ray of the shooter that can land in a candidate cell
         (the windows widened by a cell's angular size) is cast against the vehicle: a candidate
         that one of them reaches is not hidden.
         """
@@ -292,7 +292,8 @@ class PairShadows:
         n_rays, C = model.n_rays, self.cylinder.n_cells
         blocked = np.unique(pair * n_rays + ray)
         cells, valid, _, _ = wall_cells(model, self.cylinder, pos_s[pair], rot_s[pair], ray)
-        p, c = pair[valid], cells[valid, 0]
+        landed = _distinct(cells) & valid[:, None]  # a blocked ray is a candidate's in every cell it lands in
+        p, c = np.broadcast_to(pair[:, None], cells.shape)[landed], cells[landed]
         keep = self._seen(shooters[p], c)
         cand = np.unique(p[keep] * C + c[keep])
         if len(cand) == 0:

@@ -8,8 +8,10 @@ blocked by j's body. There, the rays that could open a candidate cell are search
 pair (the windows widened by a cell's size, cast against the vehicle). Here each shooter's rays
 are cast against the vehicle once, into a table: which rays are open, and per cell how many open
 rays land in it (``open_count``). A pair then needs only the rays its body blocks: c is hidden
-exactly when the blocked open rays landing in c are all of c's open rays. The shooter's table
-costs one cast of its rays (a few ms on Mitsuba); a pair costs its window's rays only.
+exactly when the blocked open rays landing in c are all of c's open rays. So only open rays need
+the body test, and c is a candidate when one of them lands in it, across an edge too (a seen cell
+that loses all its open rays has one). The shooter's table costs one cast of its rays (a few ms on
+Mitsuba); a pair costs its window's open rays only.
 
 Only for upright shooters and bodies (the roof's default): the body test is then the cylinder's
 in the vehicle frame, the kernel's own slab form (:func:`lidarplace.raycast.bodies.enters_cylinder`).
@@ -177,6 +179,8 @@ def hidden_cells(model: LidarModel, cylinder: Cylinder, open_rays: OpenRays, see
     seen(rows, cells) -> bool, the shooter's own view (the coverage cache).
     """
     dirs = model.directions()
+    opened = open_rays.is_open(shooter_rows[pair], ray)  # a hidden cell has a blocked open ray landing in it
+    pair, ray = pair[opened], ray[opened]
     d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
     rel = pos_s[pair] - pos_b[pair]
     hit = enters_cylinder(NumpyOps, (rel[:, 0], rel[:, 1], rel[:, 2]), d, np.inf, radius[pair], half[pair])
@@ -187,20 +191,14 @@ def hidden_cells(model: LidarModel, cylinder: Cylinder, open_rays: OpenRays, see
     C = cylinder.n_cells
     d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
     cells, valid, _ = upright_wall_cells(cylinder, pos_s[pair], d, model.range)
-    rows = shooter_rows[pair]
-    p, c = pair[valid], cells[valid, 0]
-    own = seen(rows[valid], c)
-    cand = np.unique(p[own] * C + c[own])
+    keep = _distinct(cells) & valid[:, None]
+    landed = (pair[:, None] * C + cells)[keep]  # (pair, cell) of every blocked open ray, edges counted
+    keys, blocked = np.unique(landed, return_counts=True)
+    own = seen(shooter_rows[keys // C], keys % C)
+    cand = keys[own]
     if len(cand) == 0:
         return empty
-    is_open = valid & open_rays.is_open(rows, ray)
-    keep = _distinct(cells) & is_open[:, None]
-    keys, blocked = np.unique((pair[:, None] * C + cells)[keep], return_counts=True)
-    blocked_here = np.zeros(len(cand), dtype=np.int64)
-    if len(keys):
-        at = np.minimum(np.searchsorted(keys, cand), len(keys) - 1)
-        match = keys[at] == cand
-        blocked_here[match] = blocked[at[match]]
+    blocked_here = blocked[own]
     cp, cc = cand // C, cand % C
     lost = open_rays.open_count(shooter_rows[cp], cc) == blocked_here
     return cp[lost], cc[lost]
