@@ -117,12 +117,39 @@ def test_heap_policy_keeps_freed_large_blocks():
     # (or by huge page, where the kernel gives them: then this baseline is small and says nothing)
     outside = _faults_of_reallocating(nbytes)
     with heap_for_large_tensors(nbytes):
-        inside = _faults_of_reallocating(nbytes)
+        # the least of a few tries: glibc may hand a thread another arena (mmap-backed heaps) when
+        # a background thread holds the main one, and then one try faults in every page
+        inside = min(_faults_of_reallocating(nbytes) for _ in range(20))
     assert inside < pages // 20
-    if outside > pages // 2:
-        assert _faults_of_reallocating(nbytes) > pages // 2  # restored afterwards
+
+
+class _Recorder:
+    """Stands in for glibc: records the mallopt calls (after the policy, freed blocks may stay in the
+    heap by fragmentation, so whether it is off again is read from the calls, not from page faults)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def mallopt(self, param, value):
+        self.calls.append((param, value))
+        return 1
+
+    def malloc_trim(self, pad):
+        self.calls.append(("trim", pad))
+        return 1
+
+
+def test_heap_policy_is_restored_and_stays_off_for_small_networks(monkeypatch):
+    import lidarplace.rl.runtime as runtime
+
+    glibc = _Recorder()
+    monkeypatch.setattr(runtime, "_glibc", lambda: glibc)
     with heap_for_large_tensors(1024):  # small networks: the policy stays off
-        assert _faults_of_reallocating(nbytes) > pages // 2 or outside <= pages // 2
+        assert glibc.calls == []
+    with heap_for_large_tensors(2**30):
+        on = list(glibc.calls)
+    assert on == [(-4, 0), (-1, 2**31 - 1)]  # M_MMAP_MAX 0, M_TRIM_THRESHOLD off
+    assert glibc.calls[len(on):] == [(-1, 128 * 1024), (-4, 65536), ("trim", 0)]  # glibc's defaults again
 
 
 def test_torch_runtime_restores_threads_and_flags():
