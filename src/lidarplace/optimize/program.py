@@ -168,14 +168,14 @@ def build_program(cache: CoverageCache, shadows: list[tuple[int, int, np.ndarray
         blocks.append(sp.hstack([sp.hstack([sp.eye(n)] * T), sp.csr_matrix((n, n_var - n_x))], format="csr"))
         lo.append(np.full(n, -np.inf))
         hi.append(np.ones(n))
+    A = sp.vstack(blocks, format="csr")
     n_q = 0 if penalty is None else len(penalty.coef)
     if n_q:  # (k - 1) q - k x_a - sum x_near >= -k, each q charged its loss
-        blocks = [sp.hstack([b, sp.csr_matrix((b.shape[0], n_q))], format="csr") for b in blocks]
-        blocks.append(_penalty_rows(penalty, k, n_var, n_q))
+        A = sp.csr_matrix((A.data, A.indices, A.indptr), shape=(A.shape[0], n_var + n_q))  # q columns: no entries above
+        A = sp.vstack([A, _penalty_rows(penalty, k, n_var, n_q)], format="csr")
         lo.append(np.full(n_q, -float(k)))
         hi.append(np.full(n_q, np.inf))
         c_obj = np.concatenate([c_obj, penalty.coef * scale])
-    A = sp.vstack(blocks, format="csr")
     integrality = np.concatenate([np.ones(n_x), np.full(n_y, 0.0 if concave else 1.0), np.zeros(n_z + n_u + n_q)])
     untouched = cache.always.copy()
     untouched[split] = False
