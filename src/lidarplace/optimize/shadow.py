@@ -23,7 +23,7 @@ from ..lidar import LidarModel
 from ..occupancy import Cylinder, wall_hits
 from ..raycast import RayCaster, body_blocks
 from ..raycast.bodies import sphere_windows
-from .shadow_grid import OpenRays, _distinct, hidden_cells
+from .shadow_grid import OpenRays, distinct_cells, hidden_cells
 
 _EDGE = 1e-4
 """Metres on the wall: a hit this close to a cell edge counts for both cells (float32 kernels)."""
@@ -292,7 +292,7 @@ class PairShadows:
         n_rays, C = model.n_rays, self.cylinder.n_cells
         blocked = np.unique(pair * n_rays + ray)
         cells, valid, _, _ = wall_cells(model, self.cylinder, pos_s[pair], rot_s[pair], ray)
-        landed = _distinct(cells) & valid[:, None]  # a blocked ray is a candidate's in every cell it lands in
+        landed = distinct_cells(cells) & valid[:, None]  # a blocked ray is a candidate's in every cell it lands in
         p, c = np.broadcast_to(pair[:, None], cells.shape)[landed], cells[landed]
         keep = self._seen(shooters[p], c)
         cand = np.unique(p[keep] * C + c[keep])

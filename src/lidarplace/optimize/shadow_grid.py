@@ -99,7 +99,7 @@ def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray, edge
     return out.reshape(-1, 5), valid.reshape(-1), np.where(valid, t, 0.0).reshape(-1)
 
 
-def _distinct(cells: np.ndarray) -> np.ndarray:
+def distinct_cells(cells: np.ndarray) -> np.ndarray:
     """(m, 5) cells -> (m, 5) bool: the first occurrence of each cell in its row (a ray counts once a cell).
 
     An entry is its own cell again or a neighbour across one edge, and the four neighbours differ
@@ -191,7 +191,7 @@ def hidden_cells(model: LidarModel, cylinder: Cylinder, open_rays: OpenRays, see
     C = cylinder.n_cells
     d = (dirs[ray, 0], dirs[ray, 1], dirs[ray, 2])
     cells, valid, _ = upright_wall_cells(cylinder, pos_s[pair], d, model.range)
-    keep = _distinct(cells) & valid[:, None]
+    keep = distinct_cells(cells) & valid[:, None]
     landed = (pair[:, None] * C + cells)[keep]  # (pair, cell) of every blocked open ray, edges counted
     keys, blocked = np.unique(landed, return_counts=True)
     own = seen(shooter_rows[keys // C], keys % C)
@@ -204,4 +204,4 @@ def hidden_cells(model: LidarModel, cylinder: Cylinder, open_rays: OpenRays, see
     return cp[lost], cc[lost]
 
 
-__all__ = ["OpenRays", "grid_wall_cells", "hidden_cells", "upright_wall_cells"]
+__all__ = ["OpenRays", "distinct_cells", "grid_wall_cells", "hidden_cells", "upright_wall_cells"]
