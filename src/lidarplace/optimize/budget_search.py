@@ -2,12 +2,12 @@
 a greedy per count vector of the price classes (how many sensors of each price), then swaps.
 
 The cost-benefit greedy of :func:`lidarplace.optimize.budget.greedy_budget` ranks by gain per price,
-so it fills a budget with cheap sensors: on the benchmark's ellipsoid car (vlp16 at 4000,
-carla-default at 1500, budget 11000) it buys 1 + 4 for %LO_4 0.5841, while 2 + 2 reach 0.6201.
-Here each maximal count vector (:func:`lidarplace.optimize.lagrange.count_vectors`) gets its own
-greedy by plain gain, then a local search that replaces one sensor by the best one of its price class
-while the score rises; then greedies from seeds spread over the roof while time is left (there:
-0.6213 in 15 s on a contended machine). Separation rows are respected throughout (the same rows as the MILP's).
+so it fills a budget with cheap sensors, where fewer dear ones can score more (the benchmark's
+ellipsoid car, ``benchmarks/bench_beyond.py``, measures both). Here each maximal count vector
+(:func:`lidarplace.optimize.lagrange.count_vectors`) gets its own greedy by plain gain, then a local
+search that replaces one sensor by the best one of its price class while the score rises; then
+greedies from seeds spread over the roof while time is left. Separation rows are respected
+throughout (the same rows as the MILP's).
 """
 
 from __future__ import annotations
