@@ -113,9 +113,8 @@ def _faults_of_reallocating(nbytes: int) -> int:
 def test_heap_policy_keeps_freed_large_blocks():
     nbytes = 64 * 1024 * 1024  # over glibc's largest mmap threshold (32 MB)
     pages = nbytes // resource.getpagesize()
-    # outside the policy a freed 64 MB block goes back to the kernel; a new one faults in page by page
-    # (or by huge page, where the kernel gives them: then this baseline is small and says nothing)
-    outside = _faults_of_reallocating(nbytes)
+    # outside the policy a freed 64 MB block goes back to the kernel and a new one faults in page by
+    # page; inside it the block is kept, and reallocating it faults (almost) nothing
     with heap_for_large_tensors(nbytes):
         # the least of a few tries: glibc may hand a thread another arena (mmap-backed heaps) when
         # a background thread holds the main one, and then one try faults in every page
