@@ -10,13 +10,7 @@ over-estimate coverage, so every round's bound is an upper bound of the full sco
 placement on the candidate set, and the least of them is reported. Joint shadows (cells two bodies
 hide together, neither alone) are not modelled: there the bound stays above the full score.
 
-Separation: the conflict graph (pairs of elements closer than the separation) is covered by
-cliques, grown greedily from each uncovered pair through common neighbours (on a square grid of
-spacing s with separation 2s: the 2 x 2 blocks), and each clique gets ``sum x <= 1``: far fewer and
-far stronger rows than one per pair. Written by hand rather than with networkx: networkx offers
-maximal-clique enumeration (``find_cliques``), which is exponential on the dense conflict graphs of
-a large separation, and no edge clique cover. Dominated candidates are not pruned: that is only
-valid without separation constraints.
+Separation: each clique of the conflict graph gets ``sum x <= 1`` (:mod:`.cliques`).
 """
 
 from __future__ import annotations
@@ -33,6 +27,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from .base import Optimizer, drive
 from .greedy import Greedy
+from .cliques import clique_cover, clique_row as _clique_row
 from .program import Program, build_program
 from .space import SearchSpace
 
@@ -59,6 +54,11 @@ class MILPConfig:
     proximity: tuple[float, ...] = (1.5, 2.0, 3.0, 4.5, 6.0, 8.0)
     """Ring radii, in the largest body's diameters, of the proximity penalty (:mod:`.proximity`):
     a bound of what near unmodelled bodies hide; () turns it off."""
+    mixture: float = 0.4
+    """Share of the time limit for the rig-mixture bound (:mod:`.mixture`: body-aware, one model,
+    upright sensors), before the rounds. The rounds follow only when the mixtures converge (then only
+    exact shadows can tighten the bound); still improving at their share, they end the MILP, so a
+    larger share buys a tighter bound. 0: off."""
     round_gap: float = 0.25
     """Body-aware rounds before the last stop at this share of the gap still open (HiGHS's relative
     gap): a round only needs an incumbent whose pairs to model and a bound, not the round's optimum.
@@ -67,42 +67,8 @@ class MILPConfig:
     def __post_init__(self) -> None:
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
             raise InputError(f"MILP time limit must be a positive number of seconds, got {self.time_limit}")
-
-
-def clique_cover(space: SearchSpace) -> list[np.ndarray]:
-    """Cliques of the conflict graph (elements closer than the separation) covering every conflicting pair.
-
-    Greedy: each uncovered pair grows into a maximal clique through common neighbours, nearest first.
-    """
-    pairs = space.conflict_pairs()
-    if len(pairs) == 0:
-        return []
-    neighbours: dict[int, set[int]] = {}
-    for a, b in pairs:
-        neighbours.setdefault(int(a), set()).add(int(b))
-        neighbours.setdefault(int(b), set()).add(int(a))
-    covered: set[tuple[int, int]] = set()
-    cliques = []
-    for a, b in sorted((int(min(p)), int(max(p))) for p in pairs):
-        if (a, b) in covered:
-            continue
-        clique = [a, b]
-        common = (neighbours[a] & neighbours[b])
-        mid = (space.anchor[a] + space.anchor[b]) / 2
-        for c in sorted(common, key=lambda e: (float(np.linalg.norm(space.anchor[e] - mid)), e)):
-            if all(c in neighbours[m] for m in clique):
-                clique.append(c)
-        for i in range(len(clique)):
-            for j in range(i + 1, len(clique)):
-                covered.add((min(clique[i], clique[j]), max(clique[i], clique[j])))
-        cliques.append(np.array(sorted(clique), dtype=np.int64))
-    return cliques
-
-
-def _clique_row(space: SearchSpace, clique: np.ndarray, n_cols: int) -> sp.csr_matrix:
-    """sum x <= 1 over the clique's elements, for every model type."""
-    cols = np.concatenate([t * space.n + clique for t in range(space.n_types)])
-    return sp.csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), dtype=np.int64), cols)), shape=(1, n_cols))
+        if not (0.0 <= self.mixture <= 1.0):
+            raise InputError(f"MILP mixture share must be within [0, 1], got {self.mixture}")
 
 
 def _informative(upper: float) -> bool:
@@ -141,6 +107,7 @@ class MILP(Optimizer):
         self.stats: dict = {}
         self._used: set[int] = set()
         self._penalty = None
+        self._mixture_info: dict | None = None
 
     def ask(self, max_batch: int) -> np.ndarray:
         if self.answer is not None:
@@ -247,9 +214,7 @@ class MILP(Optimizer):
         return None if self._penalty is None else self._penalty.penalty(self._pairs)
 
     def _near(self, row: int, radius: float) -> np.ndarray:
-        n = self.space.n
-        near = self.space.within(self.space.anchor[row % n], radius)
-        return near + (row // n) * n
+        return self.space.within(self.space.anchor[row % self.space.n], radius) + (row // self.space.n) * self.space.n
 
     def _round(self, cliques: list, time_left: float, gap: float | None = None):
         """One solve with the pairs modelled so far: (answer or None, the bound or None, HiGHS's result)."""
@@ -294,13 +259,25 @@ class MILP(Optimizer):
         best_full, best_set = max(((f, x) for x, f in self.known), key=lambda p: p[0], default=(-math.inf, None))
         own_full, own_set = -math.inf, None
         upper, rounds, status, tol = math.inf, 0, "time limit", max(cfg.mip_rel_gap, 1e-9)
+        mixed, found = self._mixture(t0, best_full, tol)
+        if found is not None:  # the mixture's pricing met a better rig: it is the MILP's own find
+            own_full, own_set = found
+            if own_full > best_full:
+                best_full, best_set = found
+        if best_full >= mixed - tol * abs(mixed):  # proved by the mixtures: the best known rig is the answer
+            status, own_full, own_set = "optimal", best_full, (best_set if own_set is None else own_set)
+        elif math.isfinite(mixed) and self._mixture_info.get("ended") in ("time", "stalled"):
+            status = f"rig mixtures {'still improving' if self._mixture_info['ended'] == 'time' else 'stalled'} " \
+                     f"at {cfg.mixture:.0%} of the time limit (rounds left out; a larger milp.mixture tightens the bound)"
+            if own_set is None:
+                own_full, own_set, status = best_full, best_set, status + ", best known answer"
         final = False  # the last round runs to mip_rel_gap
-        while rounds < (cfg.rounds if self.body else 1):
+        while rounds < (cfg.rounds if self.body else 1) and status == "time limit":
             left = cfg.time_limit - (time.perf_counter() - t0)
             if left <= 0.05:
                 break
             gap = self._round_gap(upper, best_full, final)
-            reserve = cfg.lp_reserve * cfg.time_limit if not _informative(upper) else 0.0
+            reserve = cfg.lp_reserve * cfg.time_limit if not _informative(min(upper, mixed)) else 0.0
             answer, bound, res = self._round(cliques, max(left - reserve, 0.05), gap)
             rounds += 1
             if bound is not None:
@@ -311,7 +288,7 @@ class MILP(Optimizer):
                     own_full, own_set = f, answer
                 if f > best_full:
                     best_full, best_set = f, answer
-            if upper < math.inf and best_full >= upper - tol * abs(upper):
+            if min(upper, mixed) < math.inf and best_full >= min(upper, mixed) - tol * abs(min(upper, mixed)):
                 status = "optimal"
                 break
             if res.status != 0 or not self.body or answer is None:
@@ -325,13 +302,42 @@ class MILP(Optimizer):
                 break
             final = False
         left = cfg.time_limit - (time.perf_counter() - t0)
-        if not _informative(upper) and left > 0.05:  # no bound from branch and bound: the LP relaxation's
+        if not _informative(min(upper, mixed)) and left > 0.05:  # no bound yet: the LP relaxation's
             lp = self._lp_bound(cliques, left)
             if lp is not None and lp < upper:
                 upper, status = lp, status + ", LP bound"
+        if mixed < upper:
+            upper, status = mixed, status + ", bound by rig mixtures"
+        if self._mixture_info is not None:
+            self._mixture_info["bound_by"] = "mixture" if mixed <= upper else "milp"
         own_set, own_full, best_full, status = self._fallback(own_set, own_full, best_set, best_full, status)
         self._record(upper, best_full, own_full, status, rounds, len(cliques), tol, time.perf_counter() - t0)
         return own_set
+
+    def _mixture(self, t0: float, best_full: float, tol: float) -> tuple[float, tuple | None]:
+        """The rig-mixture bound within its share of the time limit: (bound or inf, (full score,
+        rig) of the best rig its pricing met, or None)."""
+        from .mixture import MixtureBound, applies
+
+        cfg = self.config
+        if not self.body or cfg.mixture <= 0 or self.forced is not None:
+            return math.inf, None
+        why = applies(self.cache)
+        if why is not None:
+            self._mixture_info = {"applied": False, "why": why}
+            return math.inf, None
+        start = [x for x, _ in self.known]
+        found = None
+        if not start:  # nothing known: greedy's rig starts the master, and is the MILP's own find so far
+            start = [drive(Greedy(self.space, self.seed), self.cache).indices]
+            found = (float(self.full_score(start[0])), np.asarray(start[0], dtype=np.int64))
+            best_full = max(best_full, found[0])
+        result = MixtureBound(self.cache).run(start, t0 + cfg.mixture * cfg.time_limit, best_full, tol, self.full_score)
+        self._mixture_info = {"applied": True, **{k: result[k] for k in ("bound", "rounds", "rigs", "ended", "seconds")}}
+        score, rig = result["best"]
+        if rig is not None and (found is None or score > found[0]):
+            found = (score, np.asarray(rig, dtype=np.int64))
+        return (result["bound"] if result["bound"] is not None else math.inf), found
 
     def _fallback(self, own_set, own_full, best_set, best_full, status):
         """Without an answer of its own: the best known one (kept sensors) or greedy's."""
@@ -358,7 +364,7 @@ class MILP(Optimizer):
                       "optimal": bool(gap is not None and gap <= tol), "status": status, "gap": gap,
                       "best_known": best_full, "answer_full": own_full, "rounds": rounds,
                       "pairs_modelled": len(self._pairs), "separation_cliques": n_cliques, **self.stats,
-                      "seconds": seconds}
+                      "mixture": self._mixture_info, "seconds": seconds}
 
     def extra(self) -> dict:
         return {"bound": dict(self.bound)}
