@@ -65,11 +65,12 @@ def _end_to_end(report, label: str, vehicle: Vehicle, k: int = 4, spacing: float
 
 
 def _certified(report, label: str, vehicle: Vehicle, methods=("greedy", "milp"), k: int = 4,
-               seconds: float = 45.0) -> None:
-    """The user's run: body-aware methods, refinement, MILP rounds; its gap on the full objective."""
+               seconds: float = 45.0, mixture: float = 1.0) -> None:
+    """The user's run: body-aware methods, refinement, the MILP (rig mixtures for ``mixture`` of its
+    time, then rounds if they converge); its gap on the full objective."""
     t0, c0 = time.perf_counter(), time.process_time()
     config = RunConfig(vehicle=vehicle.name, space=SpaceConfig(k=k), methods=methods, layouts=(),
-                       options={"milp": {"time_limit": seconds}})
+                       options={"milp": {"time_limit": seconds, "mixture": mixture}})
     result = run_optimize(config, vehicle=vehicle)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     cert = result["certificate"]
@@ -80,6 +81,10 @@ def _certified(report, label: str, vehicle: Vehicle, methods=("greedy", "milp"),
     report(f"{label}: certified run, wall time incl. candidates + cache", wall, "s", target=60.0)
     report(f"{label}: certified run, CPU time of this process", cpu, "s")
     report(f"{label}: pair shadow sets computed ({result['cache']['pairs_computed']})", result["cache"]["pair_seconds"], "s")
+    mix = ((result["methods"]["milp"].get("extra") or {}).get("bound") or {}).get("mixture") or {}
+    if mix.get("applied"):
+        report(f"{label}: rig-mixture bound ({mix['rounds']} rounds, {mix['rigs']} rigs, ended {mix['ended']}, "
+               f"time limit {seconds:g} s x {mixture:g})", mix["seconds"], "s")
 
 
 def _pair_rate(report, label: str, vehicle: Vehicle, shooters: int = 20, per_shooter: int = 40) -> None:

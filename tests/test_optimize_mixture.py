@@ -142,3 +142,16 @@ def test_applies_names_what_it_needs(patch):
     two = SearchSpace(Vehicle.box(), SpaceConfig(k=2, spacing=0.5, lidar=("thesis", "vlp16")))
     two_cache = CoverageCache.build(two)
     assert applies(BodyCache(two_cache, full_evaluator(two, two_cache).caster)) == "more than one sensor model"
+
+
+def test_a_pricing_stopped_by_its_deadline_bounds_nothing(patch):
+    """No round completes: no bound, and the run says it ran out of time (not that the bound was met)."""
+    space, bc, ev = patch
+    x = space.random_solutions(np.random.default_rng(1), 1)[0]
+    result = MixtureBound(bc).run([x], deadline=0.0, best_full=0.5, tol=1e-9,
+                                  full_score=lambda s: ev.evaluate(space.mounts(s), check=False).score)
+    assert result["bound"] is None and result["ended"] == "time"
+    opt = MILP(space, 0, MILPConfig(time_limit=30, rounds=1, mixture=1e-6), cache=bc,
+               full_score=lambda s: ev.evaluate(space.mounts(s), check=False).score)
+    drive(opt, bc)
+    assert opt.bound["mixture"]["bound"] is None and opt.bound["rounds"] >= 1  # the rounds still run

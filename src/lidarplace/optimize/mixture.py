@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .pricing import Losses, best_set
-from .proximity import hidden_weight, inner_windows
+from .proximity import footprints, hidden_weight, inner_windows
 
 SAFETY = 1e-9
 """Added to every bound: float64 rounding in sums of ~10^4 terms of size <= 1."""
@@ -101,11 +101,12 @@ def master(counts: np.ndarray, weight: np.ndarray, marginal: np.ndarray):
 
 
 def losses(cache, seen: np.ndarray, lam: np.ndarray, pool: np.ndarray, top: int,
-           conflict_pairs: np.ndarray | None = None) -> Losses:
+           conflict_pairs: np.ndarray | None = None, prints: dict | None = None) -> Losses:
     """The pricing's tables over ``pool`` (positions in search order): what each of the first ``top``
     bodies hides from each of the first ``top`` shooters (inner windows, :mod:`.proximity`), priced.
     seen : (n, C) float64 from :func:`seen_matrix`; conflict_pairs : (P, 2) the space's
-    ``conflict_pairs()`` (computed when None)."""
+    ``conflict_pairs()`` (computed when None); prints : {element: its :func:`~.proximity.footprints`},
+    filled as met (they do not depend on the prices)."""
     space, cyl = cache.space, cache.cylinder
     m, t = len(pool), min(top, len(pool))
     pos = cache.shadows.positions[pool]
@@ -117,7 +118,8 @@ def losses(cache, seen: np.ndarray, lam: np.ndarray, pool: np.ndarray, top: int,
     if model.body_diameter > 0 and model.body_height > 0:
         for a in range(t):
             view = (lam * seen[pool[a]]).reshape(cyl.shape)
-            weight[a, :t] = hidden_weight(pos[a], pos[:t], radius, half, cyl, view)
+            own = None if prints is None else prints.setdefault(int(pool[a]), footprints(pos[a], cyl))
+            weight[a, :t] = hidden_weight(pos[a], pos[:t], radius, half, cyl, view, own)
             lo, hi, _, _ = inner_windows(pos[a], pos[:t], radius, half)
             empty = ~(hi > lo)
             centre[a, :t] = np.where(empty, 0.0, (lo + hi) / 2)
@@ -155,6 +157,8 @@ class MixtureBound:
         self.marginal = np.asarray(cache.base.marginal, dtype=np.float64)
         self.seen = seen_matrix(cache)
         self.conflict_pairs = self.space.conflict_pairs()
+        self.prints: dict = {}
+        """Footprints of the shooters met (~100 kB each; at most ``top`` + the ones the top set gains)."""
         self.rigs: dict[tuple, np.ndarray] = {}
         self.bound = math.inf
         self.rounds = 0
@@ -185,7 +189,9 @@ class MixtureBound:
             row["status"] = f"pool of {len(pool)} candidates > max_pool"
             self.history.append(row)
             return []
-        tables = losses(self.cache, self.seen, lam, pool, self.config.top, self.conflict_pairs)
+        if len(self.prints) > 3 * self.config.top:
+            self.prints.clear()  # bounds the memory when the top set wanders
+        tables = losses(self.cache, self.seen, lam, pool, self.config.top, self.conflict_pairs, self.prints)
         found = best_set(u[pool], tables, self.space.k, floor, deadline)
         row.update(nodes=found["nodes"], leaves=found["leaves"], complete=found["complete"],
                    seconds=time.perf_counter() - t0)
@@ -216,7 +222,7 @@ class MixtureBound:
                 f = float(full_score(rig))
                 if f > best[0]:
                     best = (f, rig)
-            if self.bound <= max(best_full, best[0]) + tol * abs(self.bound):
+            if math.isfinite(self.bound) and self.bound <= max(best_full, best[0]) + tol * abs(self.bound):
                 ended = "met"
                 break
             if not new:  # no rig prices above the mixture: the bound is the best mixture's value

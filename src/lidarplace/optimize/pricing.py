@@ -44,8 +44,13 @@ class Losses:
 
 def disjoint(losses: Losses, x, q1, q2) -> np.ndarray:
     """Whether the windows of bodies q1 and q2 seen from shooter x miss each other (broadcast)."""
-    d = np.abs(losses.centre[x, q1] - losses.centre[x, q2])  # centres within [-pi, pi]: no wrap beyond one turn
-    return np.minimum(d, 2 * np.pi - d) >= losses.half[x, q1] + losses.half[x, q2]
+    return _apart(losses.centre[x, q1], losses.half[x, q1], losses.centre[x, q2], losses.half[x, q2])  # centres in [-pi, pi]
+
+
+def _apart(c1, h1, c2, h2) -> np.ndarray:
+    """:func:`disjoint` on gathered centres and half widths."""
+    d = np.abs(c1 - c2)
+    return np.minimum(d, 2 * np.pi - d) >= h1 + h2
 
 
 def _join(losses: Losses, x, family: list, fam_w, q):
@@ -169,32 +174,31 @@ class _Search:
         E, F = cand[sel][:, None], f_cand[None, :]
         valid = (F > E) & ~L.conflict[E, F]
         value = val_e[sel][:, None] + self.u[F]
+        c_fe, h_fe, c_ef, h_ef = L.centre[F, E], L.half[F, E], L.centre[E, F], L.half[E, F]  # gathered once
         # f's own family: over the members (its state), then e's body
-        f_w = f_own[None, :]
         f_join = np.ones(valid.shape, dtype=bool)
         for p, mask in zip(node.members, f_masks):
-            f_join &= ~mask[None, :] | disjoint(L, F, E, p)
-        w_fe = L.weight[F, E]
+            f_join &= ~mask[None, :] | _apart(c_fe, h_fe, L.centre[F, p], L.half[F, p])
+        w_fe, f_w = L.weight[F, E], f_own[None, :]
         value -= np.where(f_join, f_w + w_fe, np.maximum(f_w, w_fe))
         # e's family (over the members: its state) gains f
         e_join = np.ones(valid.shape, dtype=bool)
         for p, mask in zip(node.members, masks):
-            e_join &= ~mask[sel][:, None] | disjoint(L, E, F, p)
-        e_w = own[sel][:, None]
+            e_join &= ~mask[sel][:, None] | _apart(c_ef, h_ef, L.centre[E, p], L.half[E, p])
         w_ef = L.weight[E, F]
-        value -= np.where(e_join, w_ef, np.maximum(w_ef - e_w, 0.0))
+        value -= np.where(e_join, w_ef, np.maximum(w_ef - own[sel][:, None], 0.0))
         # each member's family (after e) gains f
         for (x, fam, fw), (j, nw) in zip(zip(node.members, node.families, node.weights), joined):
             j, nw = j[sel][:, None], nw[sel][:, None]
-            x_join = np.ones(valid.shape, dtype=bool)
+            x_join = np.ones(F.shape, dtype=bool)
             for p in fam:
                 x_join &= disjoint(L, x, F, p)
-            x_join_e = x_join & disjoint(L, x, F, E)  # e in the family too
-            x_join = np.where(j, x_join_e, np.where(nw > fw, disjoint(L, x, F, E), x_join))
+            apart_e = _apart(L.centre[x, F], L.half[x, F], L.centre[x, E], L.half[x, E])
+            x_join = np.where(j, x_join & apart_e, np.where(nw > fw, apart_e, x_join))
             w_xf = L.weight[x, F]
             value -= np.where(x_join, w_xf, np.maximum(w_xf - nw, 0.0))
         value = np.where(valid, value, -np.inf)
-        self.leaves += int(valid.sum())
+        self.leaves += value.size
         at = np.unravel_index(int(np.argmax(value)), value.shape)
         if value[at] > self.best:
             self.best = float(value[at])

@@ -95,10 +95,10 @@ def inner_windows(pos_a: np.ndarray, pos_b: np.ndarray, radius: np.ndarray, half
     return az_lo, az_hi, np.arctan(lo) + MARGIN, np.arctan(up) - MARGIN
 
 
-def hidden_weight(pos_a, pos_b, radius, half, cylinder: Cylinder, seen_weight: np.ndarray) -> np.ndarray:
+def hidden_weight(pos_a, pos_b, radius, half, cylinder: Cylinder, seen_weight: np.ndarray, prints=None) -> np.ndarray:
     """(m,) float64: the weight of the cells a sees (``seen_weight`` (n_a, n_h), 0 where unseen)
-    whose footprints lie inside each body's inner window."""
-    edges, el_lo, el_hi = footprints(pos_a, cylinder)
+    whose footprints lie inside each body's inner window (``prints``: a's :func:`footprints`, if known)."""
+    edges, el_lo, el_hi = footprints(pos_a, cylinder) if prints is None else prints
     n_a, n_h = cylinder.shape
     az_lo, az_hi, e_lo, e_hi = inner_windows(pos_a, pos_b, radius, half)
     turn = np.floor((az_lo - edges[0]) / (2 * np.pi)) * 2 * np.pi
