@@ -253,24 +253,12 @@ class MILP(Optimizer):
         t0 = time.perf_counter()
         cfg = self.config
         cliques = clique_cover(self.space)
-        if self.body:
+        best_full, best_set = max(((f, x) for x, f in self.known), key=lambda p: p[0], default=(-math.inf, None))
+        upper, rounds, tol = math.inf, 0, max(cfg.mip_rel_gap, 1e-9)
+        mixed, own_full, own_set, best_full, best_set, status = self._mixture_phase(t0, best_full, best_set, tol)
+        if self.body and status == "time limit":  # the rounds run: their penalty and the known rigs' pairs
             self._build_penalty()
             self._model_pairs([x for x, _ in self.known])
-        best_full, best_set = max(((f, x) for x, f in self.known), key=lambda p: p[0], default=(-math.inf, None))
-        own_full, own_set = -math.inf, None
-        upper, rounds, status, tol = math.inf, 0, "time limit", max(cfg.mip_rel_gap, 1e-9)
-        mixed, found = self._mixture(t0, best_full, tol)
-        if found is not None:  # the mixture's pricing met a better rig: it is the MILP's own find
-            own_full, own_set = found
-            if own_full > best_full:
-                best_full, best_set = found
-        if best_full >= mixed - tol * abs(mixed):  # proved by the mixtures: the best known rig is the answer
-            status, own_full, own_set = "optimal", best_full, (best_set if own_set is None else own_set)
-        elif math.isfinite(mixed) and self._mixture_info.get("ended") in ("time", "stalled"):
-            status = f"rig mixtures {'still improving' if self._mixture_info['ended'] == 'time' else 'stalled'} " \
-                     f"at {cfg.mixture:.0%} of the time limit (rounds left out; a larger milp.mixture tightens the bound)"
-            if own_set is None:
-                own_full, own_set, status = best_full, best_set, status + ", best known answer"
         final = False  # the last round runs to mip_rel_gap
         while rounds < (cfg.rounds if self.body else 1) and status == "time limit":
             left = cfg.time_limit - (time.perf_counter() - t0)
@@ -313,6 +301,25 @@ class MILP(Optimizer):
         own_set, own_full, best_full, status = self._fallback(own_set, own_full, best_set, best_full, status)
         self._record(upper, best_full, own_full, status, rounds, len(cliques), tol, time.perf_counter() - t0)
         return own_set
+
+    def _mixture_phase(self, t0: float, best_full: float, best_set, tol: float):
+        """The mixtures, and what they leave the rounds: (bound or inf, own full score, own answer,
+        best full score, best set, status: "time limit" when the rounds are to run)."""
+        cfg = self.config
+        own_full, own_set, status = -math.inf, None, "time limit"
+        mixed, found = self._mixture(t0, best_full, tol)
+        if found is not None:  # the mixture's pricing met a rig: it is the MILP's own find
+            own_full, own_set = found
+            if own_full > best_full:
+                best_full, best_set = found
+        if best_full >= mixed - tol * abs(mixed):  # proved by the mixtures: the best known rig is the answer
+            status, own_full, own_set = "optimal", best_full, (best_set if own_set is None else own_set)
+        elif math.isfinite(mixed) and self._mixture_info.get("ended") in ("time", "stalled"):
+            status = f"rig mixtures {'still improving' if self._mixture_info['ended'] == 'time' else 'stalled'} " \
+                     f"at {cfg.mixture:.0%} of the time limit (rounds left out; a larger milp.mixture tightens the bound)"
+            if own_set is None:
+                own_full, own_set, status = best_full, best_set, status + ", best known answer"
+        return mixed, own_full, own_set, best_full, best_set, status
 
     def _mixture(self, t0: float, best_full: float, tol: float) -> tuple[float, tuple | None]:
         """The rig-mixture bound within its share of the time limit: (bound or inf, (full score,

@@ -41,9 +41,9 @@ SAFETY = 1e-9
 class MixtureConfig:
     """Settings of the rig-mixture bound."""
 
-    top: int = 400
+    top: int = 700
     """Candidates, by priced view, whose bodies' losses on each other are computed each round (the others count 0)."""
-    columns: int = 3
+    columns: int = 2
     """Rigs the pricing adds to the master per round (its last improvements)."""
     max_pool: int = 2500
     """Candidates the pricing may search at most (they are (m, m) tables); beyond, no bound."""
