@@ -114,8 +114,11 @@ def _print_budget(result: dict) -> None:
     con.print(mounts_table(result["mounts"], f"rig on {result['vehicle']['name']}: " + ", ".join(result["lidars"])))
     con.print(f"cost {result['cost']:g}   score {result['score']:.5f} ({cert['objective']})   full score {result['score_full']:.5f}")
     bound = "none" if cert["bound"] is None else f"{cert['bound']:.6g}"
-    if cert.get("bound_by"):  # whose bound it is: HiGHS's dual bound or the Lagrangian one
-        bound += " (Lagrangian)" if cert["bound_by"] == "lagrangian" else " (HiGHS)"
+    if cert.get("bound_by"):  # whose bound it is: HiGHS's dual bound, the Lagrangian one or its branch and bound
+        bound += {"lagrangian": " (Lagrangian)", "milp": " (HiGHS)"}.get(cert["bound_by"], f" ({cert['bound_by']})")
+    if cert.get("branch_and_bound"):
+        nodes = cert["branch_and_bound"]
+        bound += f" [{nodes['bounded']} nodes bounded, {nodes['enumerated']} enumerated, {nodes['open']} left open]"
     gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
     label = "proved optimal" if cert["proved"] else f"not proved (gap {gap})"
     con.print(f"MILP over {cert['candidates']} candidates: bound {bound}, {label}, {cert['seconds']:.1f} s")

@@ -91,7 +91,8 @@ def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensor
         radius, area = max_blind
         blind = candidate_table({"kind": "blind", "radius": radius}, _evaluators(veh), sensors, k, min_points)
         side = ((blind, 1.0 - area / (math.pi * radius * radius)),)
-    answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config, side)
+    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])  # the branch and bound's regions
+    answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config, side, positions=xy)
     rig = [sensors[j] for j in np.flatnonzero(answer["chosen"])]
     result = {
         "kind": "budget", "vehicle": vehicle_record(veh), "objective": objective, "objective_name": table.name,
@@ -104,7 +105,7 @@ def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensor
     }
     if pareto:
         budgets = affordable_costs(list(price.values()), budget, max_sensors or 8)
-        front = pareto_front(table, prices, budgets, sep, max_sensors, config, constraints=side)
+        front = pareto_front(table, prices, budgets, sep, max_sensors, config, constraints=side, positions=xy)
         result["pareto"] = [{"budget": p["budget"], "cost": p["cost"], "score": p["score"],
                              "proved": p["certificate"]["proved"], "bound": p["certificate"]["bound"],
                              "label": _rig_label([sensors[j] for j in np.flatnonzero(p["chosen"])])} for p in front]

@@ -16,12 +16,13 @@ m^2 as a seen-disc fraction of at least 1 - A / (pi R^2)) add one row each.
 The min-cost mode is a binary search over the affordable totals, each step a budget MILP.
 
 The certificate is of the MILP's own objective (the table's cached score: vehicle occlusion only),
-with the lesser of HiGHS's dual bound and, for %LO_k, a Lagrangian bound per count vector of the
-prices (:mod:`.lagrange`: valid at every step, and cheap where HiGHS's root LP does not finish
-within the limit); both hold for every rig within the budget on the candidate set. Before the MILP,
-for %LO_k, a greedy and swaps per count vector (:mod:`.budget_search`) give the start; when the
-Lagrangian bound meets it, the MILP is not run. The answer is then re-scored with the other sensors'
-bodies (``score_full``).
+with the lesser of HiGHS's dual bound and, for %LO_k, the bound of a branch and bound over count
+vectors of (price class x region) whose node bound is Lagrangian (:mod:`.budget_bnb`, over
+:mod:`.lagrange`'s bound: valid at every step, and cheap where HiGHS's root LP does not finish within
+the limit); both hold for every rig within the budget on the candidate set. Before the MILP, for
+%LO_k, a greedy and swaps per count vector (:mod:`.budget_search`) give the start, and the branch and
+bound may find a better one; when its bound meets the start, the MILP is not run. The answer is then
+re-scored with the other sensors' bodies (``score_full``).
 """
 
 from __future__ import annotations
@@ -52,9 +53,13 @@ class SolveConfig:
     search_share: float = 0.25
     """Budget problems of %LO_k: share of the time limit for the greedy and swaps per count vector of
     the prices (:mod:`.budget_search`), before the MILP."""
-    lagrange_share: float = 0.4
-    """Budget problems of %LO_k: share of the time limit for the Lagrangian bound (:mod:`.lagrange`),
-    before the MILP; the certificate takes the lesser bound. 0: HiGHS's bound alone."""
+    lagrange_share: float = 0.5
+    """Budget problems of %LO_k: share of the time limit for the Lagrangian branch and bound
+    (:mod:`.budget_bnb`), before the MILP; the certificate takes the lesser bound. 0: HiGHS's alone."""
+
+    bnb_candidates: int = 400
+    """Budget problems of %LO_k with at least this many candidates: the Lagrangian bound is a branch and
+    bound (:mod:`.budget_bnb`); below, the root bound alone, then HiGHS (faster on small sets)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.time_limit) and self.time_limit > 0):
@@ -186,18 +191,20 @@ def certificate(objective: str, score: float, res, sign: float, constant: float,
     if dual is not None and np.isfinite(dual):
         bound, source = sign * float(dual) / SCALE + constant, "milp"
     if extra is not None and sign < 0 and math.isfinite(extra["bound"]) and (bound is None or extra["bound"] < bound):
-        bound, source = float(extra["bound"]), "lagrangian"
+        bound, source = float(extra["bound"]), extra.get("by", "lagrangian")
     if bound is not None:  # a bound is never on the wrong side of a known answer (rounding)
         bound = max(bound, score) if sign < 0 else min(bound, score)
     gap = None if bound is None else abs(bound - score) / max(abs(bound), 1e-12)
     closes = gap is not None and gap <= config.mip_rel_gap * 1.01 + 1e-9
-    proved = bool(closes and (source == "lagrangian" or res.status == 0))
+    proved = bool(closes and (source in ("lagrangian", "branch and bound") or res.status == 0))
     status = "bound met" if res is None else ("optimal" if res.status == 0 else
                                                 ("time limit" if res.status == 1 else str(res.message)))
     out = {"objective": objective, "score": float(score), "bound": bound, "gap": gap, "proved": proved,
            "candidates": int(candidates), "seconds": float(seconds), "status": status, "bound_by": source}
     if extra is not None:
-        out["lagrangian"] = {k: extra[k] for k in ("bound", "vectors", "rounds", "seconds")}
+        out["lagrangian"] = {k: extra[k] for k in ("bound", "vectors", "rounds", "seconds") if k in extra}
+        if "nodes" in extra:  # the branch and bound's node counts (explored, pruned, enumerated, left open)
+            out["branch_and_bound"] = extra["nodes"]
     return out
 
 
@@ -225,11 +232,12 @@ def _feasible_start(table: Table, prices, separation, budget: float, max_sensors
 
 def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | None = None, budget: float | None = None,
                  min_score: float | None = None, max_sensors: int | None = None, config: SolveConfig | None = None,
-                 constraints: tuple = ()) -> dict:
+                 constraints: tuple = (), positions: np.ndarray | None = None) -> dict:
     """Maximise the table score within ``budget`` (or, given ``min_score``, :func:`solve_min_cost`).
 
-    prices : (J,) per candidate; constraints : ((Table, least score), ...) on the same candidates.
-    Returns chosen (J,) bool, cost, score, certificate.
+    prices : (J,) per candidate; constraints : ((Table, least score), ...) on the same candidates;
+    positions : (J, 2) metres, each candidate's x and y (the branch and bound's regions; None: by
+    index). Returns chosen (J,) bool, cost, score, certificate.
     """
     config = config or SolveConfig()
     if (budget is None) == (min_score is None):
@@ -237,7 +245,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
     if min_score is not None:
         if constraints:
             raise InputError("side constraints go with a budget, not with a minimum score")
-        return solve_min_cost(table, prices, separation, min_score, max_sensors, config)
+        return solve_min_cost(table, prices, separation, min_score, max_sensors, config, positions)
     t0 = time.perf_counter()
     J = table.n_candidates
     prog = Program(J)
@@ -255,11 +263,15 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
     start, source = _feasible_start(table, prices, separation, float(budget), max_sensors, side, config)
     lag = None
     if config.lagrange_share > 0:  # every rig within the budget, side constraints dropped: still a bound
-        from .lagrange import LagrangeConfig, lagrangian_bound
+        from .budget_bnb import budget_bound
 
-        best = -math.inf if start is None else table.score(start)
-        lag = lagrangian_bound(table, prices, float(budget), max_sensors, best, start,
-                               LagrangeConfig(seconds=config.time_limit * config.lagrange_share))
+        lag = budget_bound(table, prices, separation, float(budget), max_sensors, start, positions,
+                           config.time_limit * config.lagrange_share, config.mip_rel_gap,
+                           branch=table.n_candidates >= config.bnb_candidates)
+        found = None if lag is None else lag.get("chosen")
+        if found is not None and all(t.score(found) >= least - 1e-12 for _, t, least in side) and (
+                start is None or lag["score"] > table.score(start)):
+            start, source = found, "branch and bound"
     res = None
     if lag is None or start is None or lag["bound"] > table.score(start) * (1 + config.mip_rel_gap):
         left = config.time_limit - (time.perf_counter() - t0)
@@ -274,7 +286,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         raise InputError(f"no rig within the budget {budget:g} meets the side constraints ({'no MILP' if res is None else res.message})")
     score = table.score(chosen)
     cert = certificate(table.name, score, res, -1.0, const, J, seconds, config, lag)
-    cert["answer"] = source  # "milp", or "greedy" / "search" where the MILP's was worse or not run
+    cert["answer"] = source  # "milp", or "greedy" / "search" / "branch and bound" where the MILP's was worse or not run
     cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for _, t, least in side]
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
 
@@ -314,7 +326,7 @@ def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, m
 
 
 def solve_min_cost(table: Table, prices: np.ndarray, separation, min_score: float, max_sensors: int | None = None,
-                   config: SolveConfig | None = None) -> dict:
+                   config: SolveConfig | None = None, positions: np.ndarray | None = None) -> dict:
     """The cheapest rig whose table score reaches ``min_score``: a binary search over the affordable
     totals, each step a budget MILP (far easier for HiGHS than a covering program with a score row).
 
@@ -324,7 +336,8 @@ def solve_min_cost(table: Table, prices: np.ndarray, separation, min_score: floa
     t0 = time.perf_counter()
     n_max = max_sensors or min(table.n_candidates, 8)
     levels = affordable_costs(sorted(set(float(p) for p in prices)), float(np.sort(prices)[::-1][:n_max].sum()), n_max)
-    solve = lambda b: solve_budget(table, prices, separation, b, max_sensors=max_sensors, config=config)  # noqa: E731
+    solve = lambda b: solve_budget(table, prices, separation, b, max_sensors=max_sensors, config=config,  # noqa: E731
+                                   positions=positions)
     top = solve(levels[-1])
     if top["score"] < min_score - 1e-12 and (top["certificate"]["bound"] or 0) < min_score:
         raise InputError(f"no rig of at most {n_max} sensors reaches the score {min_score:g} (best {top['score']:.5f})")
@@ -349,14 +362,15 @@ def solve_min_cost(table: Table, prices: np.ndarray, separation, min_score: floa
 
 
 def pareto_front(table: Table, prices: np.ndarray, budgets, separation=None, max_sensors=None,
-                 config: SolveConfig | None = None, progress=None, constraints: tuple = ()) -> list[dict]:
+                 config: SolveConfig | None = None, progress=None, constraints: tuple = (),
+                 positions: np.ndarray | None = None) -> list[dict]:
     """Best score at each budget, keeping the budgets where the score rises: the Pareto front of cost
     against score (each point with its own certificate)."""
     front, best = [], -math.inf
     for i, b in enumerate(sorted(set(float(x) for x in budgets))):
         try:
             point = solve_budget(table, prices, separation, budget=b, max_sensors=max_sensors, config=config,
-                                 constraints=constraints)
+                                 constraints=constraints, positions=positions)
         except InputError:
             continue
         if progress is not None:
