@@ -58,6 +58,8 @@ class BnbConfig:
     """Every this many bounded nodes, the search stops unless its bound fell by ``stall_gain`` (relative)."""
     stall_gain: float = 1e-4
     """See ``stall_nodes`` (the MILP then gets the time left)."""
+    max_nodes: int = 10**9
+    """Nodes taken from the queue at most (the bound is valid at any stop)."""
     max_vectors: int = 64
     """Maximal count vectors at most; beyond, no branch and bound (many distinct prices)."""
     max_dense: float = 4e7
@@ -93,6 +95,7 @@ class _Nodes:
         self.order = np.concatenate([cls[kd_order(positions[cls])] for cls in classes])
         rows = table.matrix.T.tocsr()[self.order].toarray().astype(np.float32)  # (J, G) in order
         self.rows = np.vstack([rows, np.zeros((1, rows.shape[1]), dtype=np.float32)])  # the last: "no sensor"
+        self.exact = table.matrix.T.tocsr()[self.order].astype(np.float64)  # float64: the reported bounds
         self.weights = np.asarray(table.weights, dtype=np.float64)
         self.marginal = np.asarray(table.marginal, dtype=np.float64)
         self.levels = np.concatenate([[0.0], np.cumsum(self.marginal)])  # score of n_g sensors on g
@@ -114,6 +117,16 @@ class _Nodes:
             cover += self.rows[lo + best].sum(axis=0)
         active = (self.marginal[None, :] > mu[:, None]).sum(axis=1)
         return value, self.weights * (cover - active)
+
+    def bound(self, mu: np.ndarray, node: tuple) -> float:
+        """The Lagrangian bound at mu in float64 (the float32 steps only search for mu)."""
+        excess = np.maximum(self.marginal[None, :] - mu[:, None], 0.0)
+        value = self.constant + float(self.weights @ excess.sum(axis=1))
+        price = self.weights * mu
+        for lo, hi, c in node:
+            v = self.exact[lo:hi] @ price
+            value += float(np.sort(v)[::-1][:c].sum())
+        return value + SAFETY
 
     def minimise(self, node: tuple, mu: np.ndarray, target: float, steps: int, patience: int,
                  factor: float = 1.0) -> tuple[float, np.ndarray, float]:
@@ -137,7 +150,7 @@ class _Nodes:
             if norm <= 0:
                 break
             mu = np.clip(mu - factor * (value - target) / norm * grad, 0.0, top)
-        return best + SAFETY, best_mu, factor
+        return self.bound(best_mu, node), best_mu, factor
 
     def completions(self, node: tuple) -> int:
         """How many sets the node holds (every region at most its count)."""
@@ -245,7 +258,9 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
     mu0 = _start_mu(table, chosen)
     heap = [(-math.inf, i, node, mu0, 1.0, i) for i, node in enumerate(_roots(classes, vectors))]
     count, deadline, checkpoint, next_check = len(heap), t0 + config.seconds, math.inf, config.stall_nodes
-    while heap and time.perf_counter() < deadline:
+    for _ in range(config.max_nodes):
+        if not heap or time.perf_counter() >= deadline:
+            break
         if stats["bounded"] >= next_check:  # is the bound still falling fast enough?
             now = max(best, -heap[0][0], settled.max())
             if now > checkpoint * (1 - config.stall_gain):
@@ -264,7 +279,7 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
             stats["enumerated"] += 1
             stats["sets_scored"] += size
             settled[root] = max(settled[root], value)
-            if members is not None and value > best:
+            if members is not None and value > best + 1e-12:  # rounding: an equal set is no better
                 best, found = value, nodes.order[members]
             continue
         steps = config.root_steps if neg == -math.inf else config.node_steps
