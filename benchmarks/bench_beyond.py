@@ -1,6 +1,7 @@
 """Beyond the cylinder: the ground blind zone and points on target on the real MKZ body (142k
 triangles; the 100k-triangle ellipsoid where the shared meshes are absent), beside a full %LO
-evaluation of the same placement; and the budget MILP on 2 models x ~1,500 roof candidates."""
+evaluation of the same placement; and the budget MILP on 2 models x ~1,500 roof candidates (its
+certificate: the Lagrangian branch and bound's bound or HiGHS's, with the node counts)."""
 
 from __future__ import annotations
 
@@ -69,21 +70,26 @@ def _budget(report) -> None:
     report(f"budget: {space.n} positions x 2 models, casting the candidates", time.perf_counter() - t0, "s")
     _coarse_unions(report, table, space)
     sep = separation_rows(space.n, 2, clique_cover(space))
+    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])  # the branch and bound's k-d regions
     t1 = time.perf_counter()
-    answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=60.0))
+    answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=60.0), positions=xy)
     seconds = time.perf_counter() - t1
     cert = answer["certificate"]
     gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
     report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {gap}, "
            f"bound by {cert['bound_by']})", seconds if cert["proved"] else float("inf"), "s", 60.0)
     report("budget: certificate gap at the 60 s limit", float("nan") if cert["gap"] is None else cert["gap"], "")
-    report("budget: answer's %LO_4 (cached)", answer["score"], "")
+    report(f"budget: answer's %LO_4 (cached; found by {cert['answer']})", answer["score"], "")
     report("budget: its bound", float("nan") if cert["bound"] is None else cert["bound"], "")
     report("budget: cost-benefit greedy's %LO_4 (the answer before count vectors)",
            table.score(greedy_budget(table, prices, sep, 11000.0)), "")
+    nodes = cert.get("branch_and_bound", {})
+    for key in ("bounded", "enumerated", "pruned", "open"):
+        report(f"budget: branch and bound nodes {key}", float(nodes.get(key, float("nan"))), "nodes")
     for row in cert.get("lagrangian", {}).get("vectors", []):
         counts = " + ".join(f"{n} at {p}" for p, n in row["counts"].items())
-        report(f"budget: Lagrangian bound with {counts} (closed: {row['closed']})", row["bound"], "")
+        report(f"budget: bound with {counts} (closed: {row['closed']}, open nodes {row.get('open', 'n/a')})",
+               row["bound"], "")
 
 
 def _coarse_unions(report, table, space) -> None:

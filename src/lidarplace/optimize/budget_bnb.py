@@ -123,8 +123,11 @@ class _Nodes:
         excess = np.maximum(self.marginal[None, :] - mu[:, None], 0.0)
         value = self.constant + float(self.weights @ excess.sum(axis=1))
         price = self.weights * mu
+        ex = self.exact
         for lo, hi, c in node:
-            v = self.exact[lo:hi] @ price
+            a, b = ex.indptr[lo], ex.indptr[hi]  # the rows [lo, hi) as a view (slicing would copy them)
+            rows = sp.csr_matrix((ex.data[a:b], ex.indices[a:b], ex.indptr[lo:hi + 1] - a), shape=(hi - lo, ex.shape[1]))
+            v = rows @ price
             value += float(np.sort(v)[::-1][:c].sum())
         return value + SAFETY
 
