@@ -42,8 +42,11 @@ class BnbConfig:
 
     seconds: float = 20.0
     """Wall-clock seconds at most."""
-    root_steps: int = 300
-    """Subgradient steps at most at a root (one count vector, from a cold start)."""
+    root_steps: int = 100
+    """Subgradient steps at most at a root (one count vector, from a cold start) per visit."""
+    resolve_gain: float = 1e-3
+    """A node whose bound fell by more than this (relative) in a visit goes back to the queue unsplit
+    (its multipliers are still improving); otherwise it is split."""
     node_steps: int = 40
     """Subgradient steps at most at any other node (warm-started from its parent's multipliers)."""
     patience: int = 10
@@ -292,6 +295,10 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
         if bound <= limit:
             stats["pruned"] += 1
             settled[root] = max(settled[root], bound)
+            continue
+        if bound < -neg * (1 - config.resolve_gain) and factor >= 1e-3:  # more steps before a split
+            heapq.heappush(heap, (-bound, count, node, mu, factor, root))
+            count += 1
             continue
         stats["expanded"] += 1
         for child in children:
