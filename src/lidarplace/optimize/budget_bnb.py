@@ -272,39 +272,49 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
             if now > checkpoint * (1 - config.stall_gain):
                 break
             checkpoint, next_check = now, next_check + config.stall_nodes
-        neg, _, node, mu, factor, root = heapq.heappop(heap)
-        limit = best + config.rel_gap * abs(best)
-        if -neg <= limit:  # its parent's bound is already low enough (the best score rose)
-            stats["pruned"] += 1
-            settled[root] = max(settled[root], -neg)
-            continue
-        children = _split(node)
-        size = nodes.completions(node)
-        if children is None or size <= config.enumerate_at:
-            value, members = nodes.best_set(node)
-            stats["enumerated"] += 1
-            stats["sets_scored"] += size
-            settled[root] = max(settled[root], value)
-            if members is not None and value > best + 1e-12:  # rounding: an equal set is no better
-                best, found = value, nodes.order[members]
-            continue
-        steps = config.root_steps if neg == -math.inf else config.node_steps
-        bound, mu, factor = nodes.minimise(node, mu, best, steps, config.patience, max(factor, config.min_factor))
-        bound = min(bound, -neg)
-        stats["bounded"] += 1
-        if bound <= limit:
-            stats["pruned"] += 1
-            settled[root] = max(settled[root], bound)
-            continue
-        if bound < -neg * (1 - config.resolve_gain) and factor >= 1e-3:  # more steps before a split
+        entry = heapq.heappop(heap)
+        queue, value, members = _visit(nodes, config, entry, best, settled, stats)
+        if members is not None:
+            best, found = value, nodes.order[members]
+        for bound, node, mu, factor, root in queue:
             heapq.heappush(heap, (-bound, count, node, mu, factor, root))
             count += 1
-            continue
-        stats["expanded"] += 1
-        for child in children:
-            heapq.heappush(heap, (-bound, count, child, mu, factor, root))
-            count += 1
     return _result(table, prices, vectors, heap, settled, best, found, stats, t0)
+
+
+def _visit(nodes: _Nodes, config: BnbConfig, entry: tuple, best: float, settled: np.ndarray, stats: dict
+           ) -> tuple[list[tuple], float, np.ndarray | None]:
+    """One node taken from the queue: pruned, scored set by set, queued again unsplit, or split.
+    Returns (entries to queue: (bound, node, mu, factor, root), a better score and its set (positions
+    in the k-d order), or (best, None))."""
+    neg, _, node, mu, factor, root = entry
+    limit = best + config.rel_gap * abs(best)
+    if -neg <= limit:  # its parent's bound is already low enough (the best score rose)
+        stats["pruned"] += 1
+        settled[root] = max(settled[root], -neg)
+        return [], best, None
+    children = _split(node)
+    size = nodes.completions(node)
+    if children is None or size <= config.enumerate_at:
+        value, members = nodes.best_set(node)
+        stats["enumerated"] += 1
+        stats["sets_scored"] += size
+        settled[root] = max(settled[root], value)
+        if members is not None and value > best + 1e-12:  # rounding: an equal set is no better
+            return [], value, members
+        return [], best, None
+    steps = config.root_steps if neg == -math.inf else config.node_steps
+    bound, mu, factor = nodes.minimise(node, mu, best, steps, config.patience, max(factor, config.min_factor))
+    bound = min(bound, -neg)
+    stats["bounded"] += 1
+    if bound <= limit:
+        stats["pruned"] += 1
+        settled[root] = max(settled[root], bound)
+        return [], best, None
+    if bound < -neg * (1 - config.resolve_gain) and factor >= 1e-3:  # more steps before a split
+        return [(bound, node, mu, factor, root)], best, None
+    stats["expanded"] += 1
+    return [(bound, child, mu, factor, root) for child in children], best, None
 
 
 def _result(table, prices, vectors, heap, settled, best, found, stats, t0) -> dict:
