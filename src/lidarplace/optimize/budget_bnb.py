@@ -138,6 +138,7 @@ class _Nodes:
                  factor: float = 1.0) -> tuple[float, np.ndarray, float]:
         """Projected Polyak subgradient steps (towards ``target``) from mu, the step factor halving
         after ``patience`` steps without a better bound. Returns (least bound, its mu, the factor)."""
+        mu = np.asarray(mu, dtype=np.float64)
         best, best_mu, since = math.inf, mu, 0
         top = float(self.marginal[0])
         for _ in range(steps):
@@ -311,6 +312,7 @@ def _visit(nodes: _Nodes, config: BnbConfig, entry: tuple, best: float, settled:
         stats["pruned"] += 1
         settled[root] = max(settled[root], bound)
         return [], best, None
+    mu = mu.astype(np.float32)  # kept for the children's start only (any mu in the box gives a bound)
     if bound < -neg * (1 - config.resolve_gain) and factor >= 1e-3:  # more steps before a split
         return [(bound, node, mu, factor, root)], best, None
     stats["expanded"] += 1
