@@ -42,11 +42,8 @@ class BnbConfig:
 
     seconds: float = 20.0
     """Wall-clock seconds at most."""
-    root_steps: int = 100
-    """Subgradient steps at most at a root (one count vector, from a cold start) per visit."""
-    resolve_gain: float = 1e-3
-    """A node whose bound fell by more than this (relative) in a visit goes back to the queue unsplit
-    (its multipliers are still improving); otherwise it is split."""
+    root_steps: int = 300
+    """Subgradient steps at most at a root (one count vector, from a cold start)."""
     node_steps: int = 40
     """Subgradient steps at most at any other node (warm-started from its parent's multipliers)."""
     patience: int = 10
@@ -285,7 +282,7 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
 
 def _visit(nodes: _Nodes, config: BnbConfig, entry: tuple, best: float, settled: np.ndarray, stats: dict
            ) -> tuple[list[tuple], float, np.ndarray | None]:
-    """One node taken from the queue: pruned, scored set by set, queued again unsplit, or split.
+    """One node taken from the queue: pruned, scored set by set, or split.
     Returns (entries to queue: (bound, node, mu, factor, root), a better score and its set (positions
     in the k-d order), or (best, None))."""
     neg, _, node, mu, factor, root = entry
@@ -313,8 +310,6 @@ def _visit(nodes: _Nodes, config: BnbConfig, entry: tuple, best: float, settled:
         settled[root] = max(settled[root], bound)
         return [], best, None
     mu = mu.astype(np.float32)  # kept for the children's start only (any mu in the box gives a bound)
-    if bound < -neg * (1 - config.resolve_gain) and factor >= 1e-3:  # more steps before a split
-        return [(bound, node, mu, factor, root)], best, None
     stats["expanded"] += 1
     return [(bound, child, mu, factor, root) for child in children], best, None
 
