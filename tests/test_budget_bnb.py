@@ -138,3 +138,23 @@ def test_box_two_models_proved_optimum_equals_brute_force(box_instance, budget):
     if cert["proved"]:
         assert got["score"] == pytest.approx(opt, abs=1e-12)
     assert cert["proved"] == (cert["gap"] <= 1e-6 * 1.01 + 1e-9)
+
+
+def _family(node):
+    """Every set a node holds: at most c members of each region [lo, hi)."""
+    per = [[frozenset(s) for k in range(min(c, hi - lo) + 1) for s in itertools.combinations(range(lo, hi), k)]
+           for lo, hi, c in node]
+    return {frozenset().union(*p) for p in itertools.product(*per)}
+
+
+def test_children_hold_every_set_of_their_parent():
+    from lidarplace.optimize.budget_bnb import _split
+
+    node = ((0, 7, 2), (7, 12, 3))
+    for _ in range(4):  # down one branch: each split's children cover the parent, and no more
+        children = _split(node)
+        assert len(children) >= 2
+        parent = _family(node)
+        union = set().union(*[_family(c) for c in children])
+        assert union == parent
+        node = children[len(children) // 2]
