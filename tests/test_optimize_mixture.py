@@ -155,3 +155,20 @@ def test_a_pricing_stopped_by_its_deadline_bounds_nothing(patch):
                full_score=lambda s: ev.evaluate(space.mounts(s), check=False).score)
     drive(opt, bc)
     assert opt.bound["mixture"]["bound"] is None and opt.bound["rounds"] >= 1  # the rounds still run
+
+
+@pytest.mark.parametrize("ended, rounds_run", [("time", False), ("stalled", False), ("converged", True)])
+def test_rounds_follow_only_converged_mixtures(patch, monkeypatch, ended, rounds_run):
+    """Still improving (or stalled) at their share, the mixtures end the MILP; converged, the rounds follow."""
+    space, bc, ev = patch
+    score = lambda s: ev.evaluate(space.mounts(s), check=False).score  # noqa: E731
+    x = space.random_solutions(np.random.default_rng(2), 1)[0]
+    fake = {"bound": 0.999, "rounds": 3, "rigs": 4, "best": (-np.inf, None), "ended": ended, "seconds": 0.0, "history": []}
+    monkeypatch.setattr(MixtureBound, "run", lambda self, *a, **k: fake)
+    opt = MILP(space, 0, MILPConfig(time_limit=60, rounds=1), cache=bc, full_score=score, known=[(x, score(x))])
+    drive(opt, bc)
+    assert (opt.bound["rounds"] >= 1) == rounds_run
+    assert opt.bound["upper"] <= 0.999 + 1e-12 and opt.bound["upper"] >= score(x)
+    if not rounds_run:
+        assert "rig mixtures" in opt.bound["status"] and "best known answer" in opt.bound["status"]
+        assert opt.bound["answer_full"] == pytest.approx(score(x))

@@ -186,7 +186,7 @@ class MixtureBound:
         self.rounds += 1
         row = {"round": self.rounds, "rigs": len(self.rigs), "master": value, "pool": int(len(pool))}
         if len(pool) > self.config.max_pool:
-            row["status"] = f"pool of {len(pool)} candidates > max_pool"
+            row["status"] = f"too many candidates to price ({len(pool)} > max_pool {self.config.max_pool})"
             self.history.append(row)
             return []
         if len(self.prints) > 3 * self.config.top:
@@ -210,7 +210,8 @@ class MixtureBound:
         """Rounds from the rigs ``start`` until the bound meets ``best_full`` (relative ``tol``), stalls,
         or the deadline. full_score(indices) -> float scores the pricing's new rigs (answers too).
         Returns {"bound", "rounds", "rigs", "best": (full score, indices) of the best new rig, "ended":
-        "met" | "converged" | "stalled" | "time", "seconds", "history": one row per round}."""
+        "met" | "converged" | "stalled" | "time" | why the pricing could not run, "seconds", "history":
+        one row per round}."""
         t0 = time.perf_counter()
         for x in start:
             self.add(x)
@@ -226,7 +227,8 @@ class MixtureBound:
                 ended = "met"
                 break
             if not new:  # no rig prices above the mixture: the bound is the best mixture's value
-                ended = "converged" if self.history[-1].get("complete") else "time"
+                last_row = self.history[-1]
+                ended = "converged" if last_row.get("complete") else last_row.get("status", "time")
                 break
             since = since + 1 if self.bound > last - 1e-6 else 0
             last = min(last, self.bound)
