@@ -39,7 +39,7 @@ def test_wall_cells_are_the_evaluators_cells(patch):
     assert np.array_equal(cells[valid, 0], cell_ref[valid])
     assert np.allclose(t[valid], t_ref[valid], rtol=0, atol=1e-9)
     by_column, valid_c, t_c = grid_wall_cells(cache.cylinder, model, space.mount(0).position, edge=1e-4)
-    assert np.array_equal(valid_c, valid_ref) and np.array_equal(by_column[valid], cells[valid])
+    assert np.array_equal(valid_c, valid_ref) and np.array_equal(by_column, cells[valid])  # the valid rays, in order
     assert np.allclose(t_c[valid], t_ref[valid], rtol=0, atol=1e-9)
 
 

@@ -48,7 +48,7 @@ def upright_wall_cells(cylinder: Cylinder, pos: np.ndarray, d: tuple, max_range:
     ih = np.clip(np.floor(fh).astype(np.int64), 0, n_h - 1)
     cell = ia * n_h + ih
     tol_a, tol_h = _EDGE / cylinder.radius / (2 * np.pi) * n_a, _EDGE / cylinder.height * n_h
-    out = np.empty((len(cell), 5), dtype=np.int64)
+    out = np.empty((len(cell), 5), dtype=np.int32 if n_a * n_h < 2 ** 31 else np.int64)
     out[:, 0] = cell
     for col, side in ((1, -1), (3, 1)):
         near_a = np.abs(fa - (np.floor(fa) + (side > 0))) < tol_a
@@ -70,7 +70,8 @@ def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray, edge
 
     An upright ray's horizontal path depends on its azimuth only: the distance to the wall along
     the ground, the hit's azimuth cell and its azimuth edges are found once per column, and only the
-    height once per ray. Returns cells (n_rays, 5) int64, valid (n_rays,) bool, t (n_rays,) metres.
+    height once per ray; the neighbours only for the rays that meet the wall. Returns cells
+    (n_valid, 5) int32 (int64 on huge walls) of the valid rays (in ray order), valid (n_rays,) bool, t (n_rays,) metres.
     """
     el = np.deg2rad(model.elevation_angles())
     az = np.deg2rad(model.azimuth_angles())
@@ -85,18 +86,20 @@ def grid_wall_cells(cylinder: Cylinder, model: LidarModel, pos: np.ndarray, edge
     t = ground[None, :] / np.cos(el)[:, None]
     z = pz + ground[None, :] * np.tan(el)[:, None]
     valid = (t > 0.0) & (t <= model.range) & (z >= 0.0) & (z < cylinder.height)
-    fh = np.where(valid, z, 0.0) / cylinder.height * n_h
+    channel, column = np.nonzero(valid)
+    fh = z[channel, column] / cylinder.height * n_h
     ih = np.clip(np.floor(fh).astype(np.int64), 0, n_h - 1)
-    cell = ia[None, :] * n_h + ih
-    out = np.empty((*cell.shape, 5), dtype=np.int64)
-    out[..., 0] = cell
+    own_a = ia[column]
+    cell = own_a * n_h + ih
+    out = np.empty((len(cell), 5), dtype=np.int32 if n_a * n_h < 2 ** 31 else np.int64)
+    out[:, 0] = cell
     for col, side in ((1, -1), (3, 1)):
-        near_a = np.abs(fa - (np.floor(fa) + (side > 0))) < tol_a
-        out[..., col] = np.where(near_a[None, :], (np.mod(ia + side, n_a) * n_h)[None, :] + ih, cell)
+        near_a = (np.abs(fa - (np.floor(fa) + (side > 0))) < tol_a)[column]
+        out[:, col] = np.where(near_a, np.mod(own_a + side, n_a) * n_h + ih, cell)
         other = ih + side
         near_h = (np.abs(fh - (np.floor(fh) + (side > 0))) < tol_h) & (other >= 0) & (other < n_h)
-        out[..., col + 1] = np.where(near_h, ia[None, :] * n_h + other, cell)
-    return out.reshape(-1, 5), valid.reshape(-1), np.where(valid, t, 0.0).reshape(-1)
+        out[:, col + 1] = np.where(near_h, own_a * n_h + other, cell)
+    return out, valid.reshape(-1), np.where(valid, t, 0.0).reshape(-1)
 
 
 def distinct_cells(cells: np.ndarray) -> np.ndarray:
@@ -144,7 +147,7 @@ class OpenRays:
         for r, (cells, _, _), a, b in zip(rows.tolist(), grids, at, blocked):  # one cast for the batch
             is_open = np.zeros(model.n_rays, dtype=bool)
             is_open[a] = ~b
-            cells = cells[is_open]
+            cells = cells[~b]  # the valid rays' cells, in ray order: the open ones
             counts = np.bincount(cells[:, 0], minlength=C)
             for v in range(1, cells.shape[1]):
                 counts += np.bincount(cells[:, v][cells[:, v] != cells[:, 0]], minlength=C)
