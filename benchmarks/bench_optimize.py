@@ -65,7 +65,7 @@ def _end_to_end(report, label: str, vehicle: Vehicle, k: int = 4, spacing: float
 
 
 def _certified(report, label: str, vehicle: Vehicle, methods=("greedy", "milp"), k: int = 4,
-               seconds: float = 45.0, mixture: float = 1.0) -> None:
+               seconds: float = 38.0, mixture: float = 1.0) -> None:
     """The user's run: body-aware methods, refinement, the MILP (rig mixtures for ``mixture`` of its
     time, then rounds if they converge); its gap on the full objective."""
     t0, c0 = time.perf_counter(), time.process_time()

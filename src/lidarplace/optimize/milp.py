@@ -54,7 +54,7 @@ class MILPConfig:
     proximity: tuple[float, ...] = (1.5, 2.0, 3.0, 4.5, 6.0, 8.0)
     """Ring radii, in the largest body's diameters, of the proximity penalty (:mod:`.proximity`):
     a bound of what near unmodelled bodies hide; () turns it off."""
-    mixture: float = 0.4
+    mixture: float = 0.35
     """Share of the time limit for the rig-mixture bound (:mod:`.mixture`: body-aware, one model,
     upright sensors), before the rounds. The rounds follow only when the mixtures converge (then only
     exact shadows can tighten the bound); still improving at their share, they end the MILP, so a

@@ -217,8 +217,11 @@ class MixtureBound:
             self.add(x)
         best = (-math.inf, None)
         since, last, ended = 0, math.inf, "time"
-        while self.rigs and time.perf_counter() < deadline:
+        last_round = 0.0
+        while self.rigs and time.perf_counter() + last_round < deadline:  # a round cut short bounds nothing
+            start_round = time.perf_counter()
             new = self.round(deadline)
+            last_round = time.perf_counter() - start_round
             for rig in new:
                 f = float(full_score(rig))
                 if f > best[0]:
