@@ -81,3 +81,42 @@ def step_vehicle():
     vertices = np.vstack([low.vertices - [1.0, 0, 0], high.vertices + [1.0, 0, 0]])
     faces = np.vstack([low.faces, high.faces + len(low.vertices)])
     return Vehicle("step", vertices, faces)
+
+
+@pytest.fixture(scope="session")
+def budget_box():
+    """The box with 2 real-ish models x 7 roof spots (14 candidates, j = t * 7 + e), k = 4: (levels
+    table, prices, separation rows, candidate x y), for the budget bounds' brute-force checks."""
+    import numpy as np
+
+    from lidarplace.evaluate import Evaluator
+    from lidarplace.lidar import LidarModel, Mount, get_lidar
+    from lidarplace.optimize.budget import separation_rows
+    from lidarplace.optimize.objectives import candidate_table, parse_objective
+    from lidarplace.raycast import SensorPose
+    from lidarplace.vehicle import Vehicle
+
+    cheap = LidarModel(name="cheap", channels=16, range=12.0, points_per_second=40_000, rotation_frequency=10.0,
+                       upper_fov=10.0, lower_fov=-25.0)
+    models = [cheap, get_lidar("carla-default")]
+    spots = [(1.5, 1), (1.5, -1), (-1.5, 1), (-1.5, -1), (0, 0), (0.5, 1), (-0.5, -1)]
+    sensors = [SensorPose(m, Mount(x, y, 1.835)) for m in models for x, y in spots]
+    prices = np.array([1000.0 if s.model is cheap else 3000.0 for s in sensors])
+    box = Vehicle.box()
+    evs = {m: Evaluator(box, m) for m in models}
+    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])
+    return table, prices, separation_rows(len(spots), 2), xy
+
+
+@pytest.fixture(scope="session")
+def body_patch():
+    """121 roof candidates 10 cm apart on a 1 m square of the test box, k = 4, with the sensors'
+    bodies: (space, body-aware cache, full evaluator); bodies close enough to hide each other's cells."""
+    from lidarplace.optimize import BodyCache, CoverageCache, SearchSpace, SpaceConfig, full_evaluator
+    from lidarplace.vehicle import Vehicle
+
+    space = SearchSpace(Vehicle.box(), SpaceConfig(k=4, spacing=0.1, box=((-0.5, -0.5, 0.0), (0.5, 0.5, 3.0))))
+    cache = CoverageCache.build(space)
+    ev = full_evaluator(space, cache)
+    return space, BodyCache(cache, ev.caster), ev

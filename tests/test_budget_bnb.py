@@ -9,13 +9,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from lidarplace.evaluate import Evaluator
-from lidarplace.lidar import LidarModel, Mount, get_lidar
-from lidarplace.optimize.budget import SolveConfig, separation_rows, solve_budget
+from lidarplace.optimize.budget import SolveConfig, solve_budget
 from lidarplace.optimize.budget_bnb import BnbConfig, branch_and_bound, kd_order
-from lidarplace.optimize.objectives import candidate_table, lo_table, parse_objective
-from lidarplace.raycast import SensorPose
-from lidarplace.vehicle import Vehicle
+from lidarplace.optimize.objectives import lo_table
 
 
 def _brute(table, prices, budget, sep=None):
@@ -104,18 +100,8 @@ def test_known_answer_is_kept_and_bound_meets_it():
 
 
 @pytest.fixture(scope="module")
-def box_instance():
-    cheap = LidarModel(name="cheap", channels=16, range=12.0, points_per_second=40_000, rotation_frequency=10.0,
-                       upper_fov=10.0, lower_fov=-25.0)
-    models = [cheap, get_lidar("carla-default")]
-    spots = [(1.5, 1), (1.5, -1), (-1.5, 1), (-1.5, -1), (0, 0), (0.5, 1), (-0.5, -1)]
-    sensors = [SensorPose(m, Mount(x, y, 1.835)) for m in models for x, y in spots]  # j = t * 7 + e: 14
-    prices = np.array([1000.0 if s.model is cheap else 3000.0 for s in sensors])
-    box = Vehicle.box()
-    evs = {m: Evaluator(box, m) for m in models}
-    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
-    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])
-    return table, prices, separation_rows(len(spots), 2), xy
+def box_instance(budget_box):
+    return budget_box
 
 
 @pytest.mark.parametrize("budget", [4000.0, 7000.0])

@@ -8,14 +8,10 @@ import itertools
 import numpy as np
 import pytest
 
-from lidarplace.evaluate import Evaluator
-from lidarplace.lidar import LidarModel, Mount, get_lidar
-from lidarplace.optimize.budget import SolveConfig, separation_rows, solve_budget
+from lidarplace.optimize.budget import SolveConfig, solve_budget
 from lidarplace.optimize.budget_search import search_by_counts
 from lidarplace.optimize.lagrange import LagrangeConfig, count_vectors, lagrangian_bound
-from lidarplace.optimize.objectives import candidate_table, lo_table, parse_objective
-from lidarplace.raycast import SensorPose
-from lidarplace.vehicle import Vehicle
+from lidarplace.optimize.objectives import lo_table
 
 
 def _subsets(J: int):
@@ -82,17 +78,8 @@ def test_bound_meets_the_optimum_where_candidates_are_alike():
 
 
 @pytest.fixture(scope="module")
-def box_instance():
-    cheap = LidarModel(name="cheap", channels=16, range=12.0, points_per_second=40_000, rotation_frequency=10.0,
-                       upper_fov=10.0, lower_fov=-25.0)
-    models = [cheap, get_lidar("carla-default")]
-    spots = [(1.5, 1), (1.5, -1), (-1.5, 1), (-1.5, -1), (0, 0), (0.5, 1), (-0.5, -1)]
-    sensors = [SensorPose(m, Mount(x, y, 1.835)) for m in models for x, y in spots]  # j = t * 7 + e: 14
-    prices = np.array([1000.0 if s.model is cheap else 3000.0 for s in sensors])
-    box = Vehicle.box()
-    evs = {m: Evaluator(box, m) for m in models}
-    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
-    return table, prices, separation_rows(len(spots), 2)
+def box_instance(budget_box):
+    return budget_box[:3]
 
 
 @pytest.mark.parametrize("budget", [3000.0, 5000.0, 7000.0])

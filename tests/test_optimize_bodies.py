@@ -12,7 +12,7 @@ import pytest
 
 from lidarplace.evaluate import MetricSpec
 from lidarplace.optimize import (
-    BodyCache, Budget, CoverageCache, Greedy, GreedyConfig, MILP, MILPConfig, RunConfig, SearchSpace, SpaceConfig, drive,
+    Budget, CoverageCache, Greedy, GreedyConfig, MILP, MILPConfig, RunConfig, SearchSpace, SpaceConfig, drive,
     full_evaluator, joint_shadows, make_optimizer, optimize, run_optimize,
 )
 from lidarplace.optimize.shadow import pair_blocked_rays
@@ -26,12 +26,8 @@ def box():
 
 
 @pytest.fixture(scope="module")
-def patch(box):
-    """121 roof candidates 10 cm apart on a 1 m square: bodies close enough to hide each other's cells."""
-    space = SearchSpace(box, SpaceConfig(k=4, spacing=0.1, box=((-0.5, -0.5, 0.0), (0.5, 0.5, 3.0))))
-    cache = CoverageCache.build(space)
-    ev = full_evaluator(space, cache)
-    return space, BodyCache(cache, ev.caster), ev
+def patch(body_patch):
+    return body_patch
 
 
 def test_pair_rays_are_the_evaluators_shadowed_rays(patch):

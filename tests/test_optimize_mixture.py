@@ -62,13 +62,8 @@ def test_search_finds_the_brute_force_maximum(seed):
 
 
 @pytest.fixture(scope="module")
-def patch():
-    """121 roof candidates 10 cm apart on the box: bodies close enough to hide each other's cells."""
-    box = Vehicle.box()
-    space = SearchSpace(box, SpaceConfig(k=4, spacing=0.1, box=((-0.5, -0.5, 0.0), (0.5, 0.5, 3.0))))
-    cache = CoverageCache.build(space)
-    ev = full_evaluator(space, cache)
-    return space, BodyCache(cache, ev.caster), ev
+def patch(body_patch):
+    return body_patch
 
 
 def test_priced_view_is_at_least_the_full_evaluations(patch):

@@ -20,14 +20,9 @@ RINGS = (0.15, 0.2, 0.3, 0.45, 0.6, 0.8)
 
 
 @pytest.fixture(scope="module")
-def patch():
-    """121 roof candidates 10 cm apart on a 1 m square of the test box: bodies hide each other's cells."""
-    box = Vehicle.box()
-    space = SearchSpace(box, SpaceConfig(k=4, spacing=0.1, box=((-0.5, -0.5, 0.0), (0.5, 0.5, 3.0))))
-    cache = CoverageCache.build(space)
-    ev = full_evaluator(space, cache)
-    body = BodyCache(cache, ev.caster)
-    return space, cache, body, ev
+def patch(body_patch):
+    space, body, ev = body_patch
+    return space, body.base, body, ev
 
 
 def test_every_direction_of_an_inner_window_enters_the_body():

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .lagrange import SAFETY, count_vectors
+from .lagrange import SAFETY, levels_count_vectors
 from .objectives import Table
 
 
@@ -246,14 +246,12 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
     "chosen": a better set found ((J,) bool) or None, "score": its table score}.
     """
     config = config or BnbConfig()
-    m = np.asarray(table.marginal)
-    if table.kind != "levels" or np.any(m < 0) or np.any(np.diff(m) > 1e-15):
-        return None
     t0 = time.perf_counter()
-    classes, vectors = count_vectors(np.asarray(prices, dtype=np.float64), float(budget), max_sensors)
+    found = levels_count_vectors(table, prices, budget, max_sensors, config.max_vectors)
     J, G = table.n_candidates, table.matrix.shape[0]
-    if len(vectors) == 0 or len(vectors) > config.max_vectors or J * G > config.max_dense:
+    if found is None or J * G > config.max_dense:
         return None
+    classes, vectors = found
     pos = np.arange(J, dtype=np.float64)[:, None] if positions is None else np.asarray(positions, dtype=np.float64)
     nodes = _Nodes(table, classes, pos, separation)
     best = best_score if math.isfinite(best_score) else float(table.constant)

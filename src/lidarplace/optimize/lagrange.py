@@ -107,6 +107,18 @@ class _Dual:
         return self.constant + first + top, self.weights * (cover - active)
 
 
+def levels_count_vectors(table: Table, prices, budget: float, max_sensors: int | None, max_vectors: int):
+    """The price classes and maximal count vectors where a Lagrangian bound applies: a levels table
+    with non-negative, non-increasing marginals and 1 to ``max_vectors`` vectors; else None."""
+    m = np.asarray(table.marginal)
+    if table.kind != "levels" or np.any(m < 0) or np.any(np.diff(m) > 1e-15):
+        return None
+    classes, vectors = count_vectors(np.asarray(prices, dtype=np.float64), float(budget), max_sensors)
+    if len(vectors) == 0 or len(vectors) > max_vectors:
+        return None
+    return classes, vectors
+
+
 def _minimise(dual: _Dual, counts: np.ndarray, mu: np.ndarray, target: float, deadline: float,
               config: LagrangeConfig, factor: float = 1.0, steps: int = 50) -> tuple[float, np.ndarray, float]:
     """At most ``steps`` projected Polyak subgradient steps from mu, until the bound reaches ``target``,
@@ -156,13 +168,11 @@ def lagrangian_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
     {"bound", "vectors": [{"counts": {price: n}, "bound", "closed"}], "rounds", "seconds"}.
     """
     config = config or LagrangeConfig()
-    m = np.asarray(table.marginal)
-    if table.kind != "levels" or np.any(m < 0) or np.any(np.diff(m) > 1e-15):
-        return None
     t0 = time.perf_counter()
-    classes, vectors = count_vectors(np.asarray(prices, dtype=np.float64), float(budget), max_sensors)
-    if len(vectors) == 0 or len(vectors) > config.max_vectors:
+    found = levels_count_vectors(table, prices, budget, max_sensors, config.max_vectors)
+    if found is None:
         return None
+    classes, vectors = found
     dual = _Dual(table, classes)
     target = best_score if math.isfinite(best_score) else float(table.constant)
     bounds = np.full(len(vectors), math.inf)
@@ -183,4 +193,4 @@ def lagrangian_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
             "seconds": time.perf_counter() - t0}
 
 
-__all__ = ["LagrangeConfig", "count_vectors", "lagrangian_bound"]
+__all__ = ["LagrangeConfig", "count_vectors", "lagrangian_bound", "levels_count_vectors"]
