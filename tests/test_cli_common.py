@@ -194,7 +194,10 @@ def _interrupt_while_training(cmd: list[str], out: Path, steps: int):
     between the test reading a progress line and its signal."""
     import threading
 
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=_env())
+    # a shell's background job (no job control) ignores SIGINT, and a child inherits that: the test
+    # run may be one (CI, `make test &`), so the child gets the default disposition (Python's Ctrl-C)
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=_env(),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines: list[str] = []
 
     def read() -> None:  # a thread, so that the pipe never fills while the test waits
