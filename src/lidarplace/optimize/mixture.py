@@ -218,9 +218,10 @@ class MixtureBound:
         best = (-math.inf, None)
         since, last, ended = 0, math.inf, "time"
         last_round = 0.0
+        first_deadline = t0 + (deadline - t0) / 2  # a first round slower than that leaves too little for others
         while self.rigs and time.perf_counter() + last_round < deadline:  # a round cut short bounds nothing
             start_round = time.perf_counter()
-            new = self.round(deadline)
+            new = self.round(deadline if self.rounds else first_deadline)
             last_round = time.perf_counter() - start_round
             for rig in new:
                 f = float(full_score(rig))
@@ -229,9 +230,11 @@ class MixtureBound:
             if math.isfinite(self.bound) and self.bound <= max(best_full, best[0]) + tol * abs(self.bound):
                 ended = "met"
                 break
+            if not self.history[-1].get("complete"):  # the next round would not finish either
+                ended = self.history[-1].get("status", "time")
+                break
             if not new:  # no rig prices above the mixture: the bound is the best mixture's value
-                last_row = self.history[-1]
-                ended = "converged" if last_row.get("complete") else last_row.get("status", "time")
+                ended = "converged"
                 break
             since = since + 1 if self.bound > last - 1e-6 else 0
             last = min(last, self.bound)
