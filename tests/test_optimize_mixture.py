@@ -167,3 +167,22 @@ def test_rounds_follow_only_converged_mixtures(patch, monkeypatch, ended, rounds
     if not rounds_run:
         assert "rig mixtures" in opt.bound["status"] and "best known answer" in opt.bound["status"]
         assert opt.bound["answer_full"] == pytest.approx(score(x))
+
+
+def test_proved_by_mixtures_the_answer_is_the_best_known_rig(patch, monkeypatch):
+    """The mixtures meet the best known score while their pricing met a worse rig: the MILP's answer is
+    the proved one, and the full score it reports is that answer's."""
+    space, bc, ev = patch
+    score = lambda s: ev.evaluate(space.mounts(s), check=False).score  # noqa: E731
+    sets = space.random_solutions(np.random.default_rng(4), 20)
+    scores = [score(x) for x in sets]
+    good, worse = sets[int(np.argmax(scores))], sets[int(np.argmin(scores))]
+    fake = {"bound": max(scores), "rounds": 1, "rigs": 2, "best": (min(scores), worse), "ended": "met",
+            "seconds": 0.0, "history": []}
+    monkeypatch.setattr(MixtureBound, "run", lambda self, *a, **k: fake)
+    opt = MILP(space, 0, MILPConfig(time_limit=60), cache=bc, full_score=score, known=[(good, max(scores))])
+    drive(opt, bc)
+    assert opt.bound["optimal"] and opt.bound["rounds"] == 0
+    assert sorted(opt.answer) == sorted(good)
+    assert opt.bound["answer_full"] == pytest.approx(score(opt.answer), abs=1e-12)
+    assert opt.bound["mixture"]["bound_by"] == "mixture"

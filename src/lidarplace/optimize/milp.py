@@ -276,7 +276,8 @@ class MILP(Optimizer):
                     own_full, own_set = f, answer
                 if f > best_full:
                     best_full, best_set = f, answer
-            if min(upper, mixed) < math.inf and best_full >= min(upper, mixed) - tol * abs(min(upper, mixed)):
+            known_bound = min(upper, mixed)
+            if known_bound < math.inf and best_full >= known_bound - tol * abs(known_bound):
                 status = "optimal"
                 break
             if res.status != 0 or not self.body or answer is None:
@@ -297,7 +298,7 @@ class MILP(Optimizer):
         if mixed < upper:
             upper, status = mixed, status + ", bound by rig mixtures"
         if self._mixture_info is not None:
-            self._mixture_info["bound_by"] = "mixture" if mixed <= upper else "milp"
+            self._mixture_info["bound_by"] = None if upper == math.inf else ("mixture" if mixed <= upper else "milp")
         own_set, own_full, best_full, status = self._fallback(own_set, own_full, best_set, best_full, status)
         self._record(upper, best_full, own_full, status, rounds, len(cliques), tol, time.perf_counter() - t0)
         return own_set
@@ -312,8 +313,8 @@ class MILP(Optimizer):
             own_full, own_set = found
             if own_full > best_full:
                 best_full, best_set = found
-        if best_full >= mixed - tol * abs(mixed):  # proved by the mixtures: the best known rig is the answer
-            status, own_full, own_set = "optimal", best_full, (best_set if own_set is None else own_set)
+        if math.isfinite(mixed) and best_full >= mixed - tol * abs(mixed):  # proved: the best known rig is the answer
+            status, own_full, own_set = "optimal", best_full, best_set
         elif math.isfinite(mixed) and self._mixture_info.get("ended") in ("time", "stalled"):
             status = f"rig mixtures {'still improving' if self._mixture_info['ended'] == 'time' else 'stalled'} " \
                      f"at {cfg.mixture:.0%} of the time limit (rounds left out; a larger milp.mixture tightens the bound)"

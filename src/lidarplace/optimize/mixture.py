@@ -179,9 +179,9 @@ class MixtureBound:
         constant = lagrangian_constant(lam, self.weight, self.marginal)
         u = self.seen @ lam
         best_rig = max(float(lam @ c) for c in self.rigs.values())
-        floor = max(min(sigma, best_rig), -math.inf)  # some rig reaches F >= its priced counts
+        floor = min(sigma, best_rig)  # some rig reaches F >= its priced counts
         order = np.argsort(-u, kind="stable")
-        top_rest = np.sort(u)[::-1][: self.space.k - 1].sum()
+        top_rest = u[order[: self.space.k - 1]].sum()
         pool = order[u[order] + top_rest > floor]
         self.rounds += 1
         row = {"round": self.rounds, "rigs": len(self.rigs), "master": value, "pool": int(len(pool))}
