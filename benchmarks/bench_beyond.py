@@ -110,6 +110,34 @@ def _coarse_unions(report, table, space) -> None:
                    float(np.mean(ratios)), "x")
 
 
+def _budget_small(report) -> None:
+    """The budget problem at `lidarplace budget`'s default spacing on the test box (117 roof positions x
+    2 models): the exact search per count vector beside the Lagrangian bound and HiGHS alone."""
+    from lidarplace.optimize.beyond_run import candidates
+    from lidarplace.optimize.budget import SolveConfig, separation_rows, solve_budget
+    from lidarplace.optimize.milp import clique_cover
+    from lidarplace.optimize.objectives import candidate_table, parse_objective
+    from lidarplace.vehicle import Vehicle
+
+    box = Vehicle.box()
+    models = [get_lidar("vlp16"), get_lidar("carla-default")]
+    space, sensors = candidates(box, models, "roof", 0.25)
+    prices = np.array([4000.0 if s.model.name == "vlp16" else 1500.0 for s in sensors])
+    evs = {m: Evaluator(box, m) for m in models}
+    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
+    sep = separation_rows(space.n, 2, clique_cover(space))
+    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])
+    for budget, label, share in ((7000.0, "with the exact search", 0.4), (7000.0, "Lagrangian + HiGHS alone", 0.0),
+                                 (9500.0, "with the exact search", 0.4)):
+        t0 = time.perf_counter()
+        cert = solve_budget(table, prices, sep, budget=budget, positions=xy,
+                            config=SolveConfig(time_limit=60.0, exact_share=share))["certificate"]
+        seconds = time.perf_counter() - t0
+        report(f"budget: box {space.n} positions x 2 models, budget {budget:g}, {label} (proved: {cert['proved']}, "
+               f"gap {cert['gap']:.3g}, bound by {cert['bound_by']})", seconds if cert["proved"] else float("inf"), "s")
+
+
 def run(report) -> None:
     _metrics(report)
+    _budget_small(report)
     _budget(report)

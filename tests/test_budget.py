@@ -201,3 +201,28 @@ def test_gains_are_score_differences(instance, objective):
         base = table.score(chosen)
         expected = [table.score(chosen | (np.arange(len(sensors)) == j)) - base for j in range(len(sensors))]
         assert np.allclose(table.gains(chosen), np.where(chosen, table.gains(chosen), expected), atol=1e-12)
+
+
+def test_full_certificate_bounds_every_rig_with_its_bodies():
+    """The budget answer's full-objective certificate: its bound is at least the full score (every body
+    counted, from the evaluator) of every rig within the budget, and its gap is the answer's."""
+    from lidarplace.optimize.beyond_run import candidates, run_budget
+
+    priced = [(get_lidar("carla-default"), 3000.0), (get_lidar("vlp16"), 4000.0)]
+    result = run_budget("box", priced, 7000.0, None, "lo", 4, None, "roof", 1.5, 5, False, 60.0)
+    full = result["certificate_full"]
+    assert full["score"] == result["score_full"] and full["bound"] >= result["certificate"]["bound"] - 1e-15
+    assert full["gap"] == pytest.approx((full["bound"] - full["score"]) / full["bound"], abs=1e-15)
+    box = Vehicle.box()
+    space, sensors = candidates(box, [m for m, _ in priced], "roof", 1.5)
+    price = {m.name: p for m, p in priced}
+    best = 0.0
+    for size in (1, 2):
+        for rig in itertools.combinations(range(len(sensors)), size):
+            chosen = [sensors[j] for j in rig]
+            elements = {j % space.n for j in rig}
+            if len(elements) < size or sum(price[s.model.name] for s in chosen) > 7000.0:
+                continue
+            ev = Evaluator(box, [s.model for s in chosen])
+            best = max(best, float(occupancy(ev.evaluate([s.mount for s in chosen], check=False).counts, 4)))
+    assert full["bound"] >= best - 1e-12 and full["score"] <= best + 1e-12

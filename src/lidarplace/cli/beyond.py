@@ -122,6 +122,10 @@ def _print_budget(result: dict) -> None:
     gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
     label = "proved optimal" if cert["proved"] else f"not proved (gap {gap})"
     con.print(f"MILP over {cert['candidates']} candidates: bound {bound}, {label}, {cert['seconds']:.1f} s")
+    full = result.get("certificate_full")
+    if full is not None:  # the rig the user mounts, every body counted, against the same bound
+        con.print(f"full score {full['score']:.5f} (every body counted): bound {full['bound']:.6g} (the cached bound), "
+                  + ("proved optimal" if full["proved"] else f"gap {full['gap']:.3g}"))
     for p in result.get("pareto", []):
         con.print(f"  pareto: budget {p['budget']:g} -> cost {p['cost']:g}, score {p['score']:.5f} [{p['label']}]"
                   f"{'' if p['proved'] else ' (not proved)'}")

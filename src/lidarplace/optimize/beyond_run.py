@@ -67,6 +67,21 @@ def full_score(objective: dict, vehicle, sensors: list[SensorPose], k: int, min_
     return result.band_fraction(objective["class"], *objective["band"])
 
 
+def full_certificate(objective: dict, answer: dict, score_full: float) -> dict | None:
+    """The certificate of the rig the user gets, every body counted (as `optimize`'s): for %LO_k the
+    cached bound holds for the full score too (the bodies only hide rays, so no rig's full score is
+    above its cached one), and the gap is the answer's full score against it; None for the other
+    objectives (their cached distances are rounded, so the cached bound does not bound the exact score)
+    and in min-cost mode (its bound is on the cost)."""
+    cert = answer["certificate"]
+    if objective["kind"] != "lo" or cert.get("bound") is None or "cost of a rig" in cert["objective"]:
+        return None
+    bound = max(float(cert["bound"]), score_full)
+    gap = (bound - score_full) / max(bound, 1e-12)
+    return {"objective": "full (every sensor's body counted)", "score": score_full, "bound": bound, "gap": gap,
+            "proved": bool(gap <= 1e-6 * 1.01 + 1e-9), "bound_from": "the cached objective's bound"}
+
+
 def _rig_label(sensors: list[SensorPose]) -> str:
     counts = Counter(s.model.name for s in sensors)
     return " + ".join(f"{n} x {name}" for name, n in sorted(counts.items())) or "no sensor"
@@ -94,14 +109,16 @@ def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensor
     xy = np.array([[s.mount.x, s.mount.y] for s in sensors])  # the branch and bound's regions
     answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config, side, positions=xy)
     rig = [sensors[j] for j in np.flatnonzero(answer["chosen"])]
+    score_full = full_score(objective, veh, rig, k, min_points)
     result = {
         "kind": "budget", "vehicle": vehicle_record(veh), "objective": objective, "objective_name": table.name,
         "mounts": [s.mount.to_dict() for s in rig], "lidars": [s.model.name for s in rig], "rig": _rig_label(rig),
-        "cost": answer["cost"], "score": answer["score"], "score_full": full_score(objective, veh, rig, k, min_points),
-        "certificate": answer["certificate"],
+        "cost": answer["cost"], "score": answer["score"], "score_full": score_full,
+        "certificate": answer["certificate"], "certificate_full": full_certificate(objective, answer, score_full),
         "candidates": {"positions": space.n, "models": list(price), "prices": price, "total": len(sensors)},
         "note": ("score and certificate are of the cached objective (vehicle occlusion only; blind-area distances "
-                 "rounded up to the table's step); score_full adds the other sensors' bodies"),
+                 "rounded up to the table's step); score_full adds the other sensors' bodies, and certificate_full "
+                 "(%LO_k) bounds it by the same bound"),
     }
     if pareto:
         budgets = affordable_costs(list(price.values()), budget, max_sensors or 8)
@@ -146,4 +163,4 @@ def run_family(vehicles, k, lidar, aggregate, objective_text, spacing, min_point
             "vehicles": [{"name": v.name, "size": [float(x) for x in v.size]} for v in vehicles]}
 
 
-__all__ = ["candidates", "full_score", "run_budget", "run_family"]
+__all__ = ["candidates", "full_certificate", "full_score", "run_budget", "run_family"]

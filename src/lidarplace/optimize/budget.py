@@ -21,7 +21,10 @@ vectors of (price class x region) whose node bound is Lagrangian (:mod:`.budget_
 :mod:`.lagrange`'s bound: valid at every step, and cheap where HiGHS's root LP does not finish within
 the limit); both hold for every rig within the budget on the candidate set. Before the MILP, for
 %LO_k, a greedy and swaps per count vector (:mod:`.budget_search`) give the start, and the branch and
-bound may find a better one; when its bound meets the start, the MILP is not run. The answer is then
+bound may find a better one; the count vectors its bound leaves open are then searched exactly, set
+by set with submodular cuts (:mod:`.budget_exact`: a finished search closes its vector); when the
+bounds meet the start, the MILP is not run (nor with less than ``milp_least`` of the limit left).
+The program itself is :mod:`.budget_program`'s. The answer is then
 re-scored with the other sensors' bodies (``score_full``).
 """
 
@@ -33,14 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import Bounds, LinearConstraint, milp
 
 from ..errors import InputError
+from .budget_program import SCALE, Program, separation_rows
 from .objectives import Table
-
-SCALE = 1e4
-"""Score units in the MILP's rows and objective (scores are fractions: keeps HiGHS's tolerances meaningful)."""
-
 
 @dataclass(frozen=True)
 class SolveConfig:
@@ -56,7 +55,13 @@ class SolveConfig:
     lagrange_share: float = 0.5
     """Budget problems of %LO_k: share of the time limit for the Lagrangian branch and bound
     (:mod:`.budget_bnb`), before the MILP; the certificate takes the lesser bound. 0: HiGHS's alone."""
+    exact_share: float = 0.4
+    """Budget problems of %LO_k: share of the time limit for the exact search of the count vectors
+    the Lagrangian bound leaves open (:mod:`.budget_exact`), before the MILP (at most the time left). 0: none."""
 
+    milp_least: float = 0.2
+    """The MILP runs (when the bounds have not met the answer) only with at least this share of the
+    time limit left; else the certificate is the Lagrangian one and the status says so."""
     bnb_candidates: int = 400
     """Budget problems of %LO_k with at least this many candidates: the Lagrangian bound is a branch and
     bound (:mod:`.budget_bnb`); below, the root bound alone, then HiGHS (faster on small sets)."""
@@ -64,122 +69,13 @@ class SolveConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.time_limit) and self.time_limit > 0):
             raise InputError(f"time limit must be positive seconds, got {self.time_limit!r}")
+        if not 0 <= self.milp_least < 1:
+            raise InputError(f"milp_least must be a share of the time limit in [0, 1), got {self.milp_least!r}")
         if not (0 <= self.search_share and 0 <= self.lagrange_share and self.search_share + self.lagrange_share < 1):
             raise InputError(f"search and Lagrangian shares of the time limit must be >= 0 and sum below 1, got "
                              f"{self.search_share!r} and {self.lagrange_share!r}")
-
-
-class Program:
-    """x (J binary), n (the number chosen), then the items of each table; rows collected as blocks."""
-
-    def __init__(self, n_x: int):
-        self.n_x = n_x
-        self.n_vars = n_x + 1
-        self.integrality = [np.ones(n_x), np.zeros(1)]
-        self.upper = [np.ones(n_x), np.array([float(n_x)])]
-        self.rows: list[tuple[sp.csr_matrix, np.ndarray, np.ndarray]] = []
-        self.scores: list[tuple[np.ndarray, float]] = []  # per table: (coefficients over all vars, constant)
-        row = sp.csr_matrix(np.concatenate([np.ones(n_x), [-1.0]])[None, :])
-        self._row(row, 0.0, 0.0)  # n = sum x
-
-    def _vars(self, count: int, binary: bool = False) -> int:
-        start = self.n_vars
-        self.n_vars += count
-        self.integrality.append(np.full(count, 1.0 if binary else 0.0))
-        self.upper.append(np.ones(count))
-        return start
-
-    def _row(self, matrix, lo, hi) -> None:
-        m = sp.csr_matrix(matrix)
-        self.rows.append((m, np.broadcast_to(lo, m.shape[0]).astype(float), np.broadcast_to(hi, m.shape[0]).astype(float)))
-
-    def _pad(self, m: sp.spmatrix) -> sp.csr_matrix:
-        m = sp.csr_matrix(m)
-        return sp.csr_matrix((m.data, m.indices, m.indptr), shape=(m.shape[0], self.n_vars))
-
-    def add_table(self, table: Table) -> int:
-        """Rows and variables of one objective; returns its index in :attr:`scores`."""
-        A = table.matrix.tocsr()
-        G = A.shape[0]
-        if table.kind == "levels":
-            L = len(table.marginal)
-            if np.any(np.diff(table.marginal) > 1e-15) or np.any(table.marginal < 0):
-                raise InputError("this metric is not concave in the sensor count (binary with a threshold): use base2, base4 or linear")
-            start = self._vars(G * L)
-            Y = sp.kron(sp.eye(G), np.ones((1, L)), format="csr")
-            complement = np.asarray((A > 0).sum(axis=1)).ravel() > self.n_x / 2
-            dense = (A > 0).toarray() if G * self.n_x <= 4e7 else None
-            if dense is None:
-                raise InputError(f"{G} cell groups x {self.n_x} candidates: too large; use fewer candidates (--spacing)")
-            Ax = sp.csr_matrix(np.where(complement[:, None], ~dense, dense).astype(np.float64))
-            Ax = sp.diags(np.where(complement, 1.0, -1.0)) @ Ax  # seen: -sum x; missed: +sum x (and -n below)
-            n_col = sp.csr_matrix(np.where(complement, -1.0, 0.0)[:, None])
-            block = sp.hstack([Ax, n_col, sp.csr_matrix((G, start - self.n_x - 1)), Y])
-            self._row(self._pad(block), -np.inf, 0.0)
-            coef = (table.weights[:, None] * table.marginal[None, :]).ravel()
-        elif table.kind == "nested":
-            start = self._vars(G)
-            Y = sp.eye(G, format="lil")
-            prev = table.previous
-            has = np.flatnonzero(prev >= 0)
-            Y[has, prev[has]] = -1.0
-            block = sp.hstack([-A, sp.csr_matrix((G, start - self.n_x)), Y.tocsr()])
-            self._row(self._pad(block), -np.inf, 0.0)
-            coef = table.weights
-        else:
-            start = self._vars(G, binary=True)
-            block = sp.hstack([-A, sp.csr_matrix((G, start - self.n_x)), table.threshold * sp.eye(G)])
-            self._row(self._pad(block), -np.inf, 0.0)
-            coef = table.weights
-        full = np.zeros(self.n_vars)
-        full[start:start + len(coef)] = coef
-        self.scores.append((full, float(table.constant)))
-        return len(self.scores) - 1
-
-    def score_row(self, index: int) -> tuple[np.ndarray, float]:
-        coef, const = self.scores[index]
-        out = np.zeros(self.n_vars)
-        out[:len(coef)] = coef
-        return out, const
-
-    def add_x_row(self, coefficients: np.ndarray, lo: float, hi: float) -> None:
-        row = np.zeros(self.n_vars)
-        row[:self.n_x] = coefficients
-        self._row(sp.csr_matrix(row[None, :]), lo, hi)
-
-    def add_x_rows(self, matrix: sp.spmatrix, lo, hi) -> None:
-        self._row(self._pad(matrix), lo, hi)
-
-    def count_bounds(self, lo: float, hi: float) -> None:
-        row = np.zeros(self.n_vars)
-        row[self.n_x] = 1.0
-        self._row(sp.csr_matrix(row[None, :]), lo, hi)
-
-    def solve(self, c: np.ndarray, config: SolveConfig, extra_vars: int = 0):
-        A = sp.vstack([self._pad(m) for m, _, _ in self.rows], format="csr")
-        lo = np.concatenate([l for _, l, _ in self.rows])
-        hi = np.concatenate([h for _, _, h in self.rows])
-        integrality = np.concatenate(self.integrality)
-        upper = np.concatenate(self.upper)
-        c = np.concatenate([c, np.zeros(self.n_vars - len(c))])
-        return milp(c, constraints=[LinearConstraint(A, lo, hi)], integrality=integrality, bounds=Bounds(0.0, upper),
-                    options={"time_limit": config.time_limit, "mip_rel_gap": config.mip_rel_gap, "disp": False,
-                             "presolve": False})
-
-
-def separation_rows(n: int, n_types: int, cliques=()) -> sp.csr_matrix:
-    """(r, n_types n): one sensor per element, and one per clique of elements (``cliques``: lists of
-    element indices closer than the separation, e.g. :func:`lidarplace.optimize.milp.clique_cover`)."""
-    rows = [np.array([e]) for e in range(n)] if n_types > 1 else []
-    rows += [np.asarray(c, dtype=np.int64) for c in cliques]
-    r, c = [], []
-    for i, elements in enumerate(rows):
-        cols = np.concatenate([t * n + elements for t in range(n_types)])
-        r.append(np.full(len(cols), i))
-        c.append(cols)
-    if not rows:
-        return sp.csr_matrix((0, n * n_types))
-    return sp.csr_matrix((np.ones(sum(len(x) for x in c)), (np.concatenate(r), np.concatenate(c))), shape=(len(rows), n * n_types))
+        if not 0 <= self.exact_share < 1:
+            raise InputError(f"exact-search share of the time limit must be in [0, 1), got {self.exact_share!r}")
 
 
 def certificate(objective: str, score: float, res, sign: float, constant: float, candidates: int, seconds: float,
@@ -196,13 +92,15 @@ def certificate(objective: str, score: float, res, sign: float, constant: float,
         bound = max(bound, score) if sign < 0 else min(bound, score)
     gap = None if bound is None else abs(bound - score) / max(abs(bound), 1e-12)
     closes = gap is not None and gap <= config.mip_rel_gap * 1.01 + 1e-9
-    proved = bool(closes and (source in ("lagrangian", "branch and bound") or res.status == 0))
+    proved = bool(closes and (source in ("lagrangian", "branch and bound", "exact search") or res.status == 0))
     status = "bound met" if res is None else ("optimal" if res.status == 0 else
                                                 ("time limit" if res.status == 1 else str(res.message)))
     out = {"objective": objective, "score": float(score), "bound": bound, "gap": gap, "proved": proved,
            "candidates": int(candidates), "seconds": float(seconds), "status": status, "bound_by": source}
     if extra is not None:
         out["lagrangian"] = {k: extra[k] for k in ("bound", "vectors", "rounds", "seconds") if k in extra}
+        if "exact" in extra:  # the exact search's count vectors settled and left open, its nodes and seconds
+            out["exact_search"] = extra["exact"]
         if "nodes" in extra:  # the branch and bound's node counts (explored, pruned, enumerated, left open)
             out["branch_and_bound"] = extra["nodes"]
     return out
@@ -248,34 +146,25 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         return solve_min_cost(table, prices, separation, min_score, max_sensors, config, positions)
     t0 = time.perf_counter()
     J = table.n_candidates
-    prog = Program(J)
-    idx = prog.add_table(table)
-    if separation is not None and separation.shape[0]:
-        prog.add_x_rows(separation, -np.inf, 1.0)
-    if max_sensors is not None:
-        prog.count_bounds(0.0, float(max_sensors))
-    side = [(prog.add_table(t), t, float(least)) for t, least in constraints]
-    for i, _, least in side:
-        c_i, k_i = prog.score_row(i)
-        prog._row(sp.csr_matrix(SCALE * c_i[None, :]), SCALE * (least - k_i) - 1e-7, np.inf)
-    coef, const = prog.score_row(idx)
-    prog.add_x_row(prices, -np.inf, float(budget))
+    side = [(None, t, float(least)) for t, least in constraints]
     start, source = _feasible_start(table, prices, separation, float(budget), max_sensors, side, config)
     lag = None
     if config.lagrange_share > 0:  # every rig within the budget, side constraints dropped: still a bound
-        from .budget_bnb import budget_bound
-
-        lag = budget_bound(table, prices, separation, float(budget), max_sensors, start, positions,
-                           config.time_limit * config.lagrange_share, config.mip_rel_gap,
-                           branch=table.n_candidates >= config.bnb_candidates)
+        lag = _lagrangian(table, prices, separation, float(budget), max_sensors, start, positions, config, t0)
         found = None if lag is None else lag.get("chosen")
         if found is not None and all(t.score(found) >= least - 1e-12 for _, t, least in side) and (
                 start is None or lag["score"] > table.score(start)):
-            start, source = found, "branch and bound"
-    res = None
+            start, source = found, lag.get("found_by", "branch and bound")
+    res, const, skipped = None, float(table.constant), False
     if lag is None or start is None or lag["bound"] > table.score(start) * (1 + config.mip_rel_gap):
         left = config.time_limit - (time.perf_counter() - t0)
-        res = prog.solve(-SCALE * coef, SolveConfig(max(left, 0.05 * config.time_limit), config.mip_rel_gap))
+        # HiGHS takes seconds to read a large model and overruns a short limit by as much (6 s of a 7 s
+        # limit on 2 x 1,564 candidates); with less than a fifth of the limit left it would only overrun
+        skipped = left < config.milp_least * config.time_limit and start is not None
+        if not skipped:
+            prog, coef, const = _program(table, prices, separation, float(budget), max_sensors, constraints)
+            left = config.time_limit - (time.perf_counter() - t0)
+            res = prog.solve(-SCALE * coef, SolveConfig(max(left, 0.05 * config.time_limit), config.mip_rel_gap))
     seconds = time.perf_counter() - t0
     chosen = start
     if res is not None and res.x is not None:
@@ -286,9 +175,46 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         raise InputError(f"no rig within the budget {budget:g} meets the side constraints ({'no MILP' if res is None else res.message})")
     score = table.score(chosen)
     cert = certificate(table.name, score, res, -1.0, const, J, seconds, config, lag)
+    if skipped:
+        cert["status"] = "time limit (no time left for the MILP)"
     cert["answer"] = source  # "milp", or "greedy" / "search" / "branch and bound" where the MILP's was worse or not run
     cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for _, t, least in side]
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
+
+
+def _lagrangian(table: Table, prices, separation, budget: float, max_sensors, start, positions, config: SolveConfig,
+                t0: float):
+    """The Lagrangian certificate (:func:`.budget_bnb.budget_bound`: its branch and bound from
+    ``bnb_candidates`` on) with the count vectors it leaves open searched exactly (:mod:`.budget_exact`)
+    until ``t0`` (the solve's start) plus the time limit at most."""
+    from .budget_bnb import budget_bound
+
+    lag = budget_bound(table, prices, separation, budget, max_sensors, start, positions,
+                       config.time_limit * config.lagrange_share, config.mip_rel_gap,
+                       branch=table.n_candidates >= config.bnb_candidates)
+    if lag is not None and config.exact_share > 0:
+        from .budget_exact import settle_open
+
+        known = max(-math.inf if start is None else table.score(start), lag.get("score") or -math.inf)
+        seconds = min(config.time_limit * config.exact_share, t0 + config.time_limit - time.perf_counter())
+        lag = settle_open(table, prices, separation, budget, max_sensors, lag, known, max(seconds, 0.0))
+    return lag
+
+
+def _program(table: Table, prices, separation, budget: float, max_sensors, constraints):
+    """The budget MILP: (Program, the objective's coefficients, its constant)."""
+    prog = Program(table.n_candidates)
+    idx = prog.add_table(table)
+    if separation is not None and separation.shape[0]:
+        prog.add_x_rows(separation, -np.inf, 1.0)
+    if max_sensors is not None:
+        prog.count_bounds(0.0, float(max_sensors))
+    for t, least in constraints:
+        c_i, k_i = prog.score_row(prog.add_table(t))
+        prog._row(sp.csr_matrix(SCALE * c_i[None, :]), SCALE * (float(least) - k_i) - 1e-7, np.inf)
+    coef, const = prog.score_row(idx)
+    prog.add_x_row(prices, -np.inf, budget)
+    return prog, coef, const
 
 
 def greedy_budget(table: Table, prices: np.ndarray, separation, budget: float, max_sensors: int | None = None,
@@ -389,6 +315,6 @@ def affordable_costs(unit_prices: list[float], max_total: float, max_sensors: in
     return sorted(t for t in totals if t > 0)
 
 
-__all__ = ["Program", "SolveConfig", "affordable_costs", "certificate", "greedy_budget", "pareto_front", "separation_rows",
+__all__ = ["SCALE", "Program", "SolveConfig", "affordable_costs", "certificate", "greedy_budget", "pareto_front", "separation_rows",
            "solve_budget",
            "solve_min_cost"]
