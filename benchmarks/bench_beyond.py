@@ -78,6 +78,7 @@ def _budget(report) -> None:
     gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
     report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {gap}, "
            f"bound by {cert['bound_by']})", seconds if cert["proved"] else float("inf"), "s", 60.0)
+    report(f"budget: seconds spent at the 60 s limit ({cert['status']})", seconds, "s", 60.0)
     report("budget: certificate gap at the 60 s limit", float("nan") if cert["gap"] is None else cert["gap"], "")
     report(f"budget: answer's %LO_4 (cached; found by {cert['answer']})", answer["score"], "")
     report("budget: its bound", float("nan") if cert["bound"] is None else cert["bound"], "")

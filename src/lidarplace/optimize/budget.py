@@ -59,9 +59,10 @@ class SolveConfig:
     """Budget problems of %LO_k: share of the time limit for the exact search of the count vectors
     the Lagrangian bound leaves open (:mod:`.budget_exact`), before the MILP (at most the time left). 0: none."""
 
-    milp_least: float = 0.2
+    milp_least: float = 0.3
     """The MILP runs (when the bounds have not met the answer) only with at least this share of the
-    time limit left; else the certificate is the Lagrangian one and the status says so."""
+    time limit left; else the certificate is the Lagrangian one and the status says so (on 2 x 1,564
+    candidates HiGHS's root LP alone takes 87 s, and with 15 s left it overran the limit by 2-6 s)."""
     bnb_candidates: int = 400
     """Budget problems of %LO_k with at least this many candidates: the Lagrangian bound is a branch and
     bound (:mod:`.budget_bnb`); below, the root bound alone, then HiGHS (faster on small sets)."""
@@ -159,7 +160,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
     if lag is None or start is None or lag["bound"] > table.score(start) * (1 + config.mip_rel_gap):
         left = config.time_limit - (time.perf_counter() - t0)
         # HiGHS takes seconds to read a large model and overruns a short limit by as much (6 s of a 7 s
-        # limit on 2 x 1,564 candidates); with less than a fifth of the limit left it would only overrun
+        # limit on 2 x 1,564 candidates); with little of the limit left it would only overrun
         skipped = left < config.milp_least * config.time_limit and start is not None
         if not skipped:
             prog, coef, const = _program(table, prices, separation, float(budget), max_sensors, constraints)
