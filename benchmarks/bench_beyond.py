@@ -51,32 +51,47 @@ def _metrics(report) -> None:
         report(f"{label}, 4 x {preset}: rays cast for the blind zone (same answer as NumPy: {same})", bz.rays_cast, "rays")
 
 
-def _budget(report) -> None:
+MODELS = (("vlp16", 4000.0), ("carla-default", 1500.0))
+"""The budget rows' sensor models and prices."""
+
+
+def _budget_instance(vehicle, spacings: tuple[float, ...], least: int = 0):
+    """Roof positions x MODELS on ``vehicle`` at the first of ``spacings`` giving at least ``least``
+    positions (else the last): (space, table of %LO_4, prices, separation rows, (J, 2) x y of the
+    candidates (the branch and bound's k-d regions), seconds casting the candidates)."""
     from lidarplace.optimize.beyond_run import candidates
-    from lidarplace.optimize.budget import SolveConfig, greedy_budget, separation_rows, solve_budget
+    from lidarplace.optimize.budget import separation_rows
     from lidarplace.optimize.milp import clique_cover
     from lidarplace.optimize.objectives import candidate_table, parse_objective
 
-    vehicle = ellipsoid_car()
-    models = [get_lidar("vlp16"), get_lidar("carla-default")]
-    for spacing in (0.1, 0.075, 0.06, 0.055, 0.05):  # the first spacing with at least 1,500 roof elements
+    models = [get_lidar(name) for name, _ in MODELS]
+    for spacing in spacings:
         space, sensors = candidates(vehicle, models, "roof", spacing)
-        if space.n >= 1500:
+        if space.n >= least:
             break
-    prices = np.array([4000.0 if s.model.name == "vlp16" else 1500.0 for s in sensors])
+    prices = np.array([dict(MODELS)[s.model.name] for s in sensors])
     evs = {m: Evaluator(vehicle, m) for m in models}
     t0 = time.perf_counter()
     table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
-    report(f"budget: {space.n} positions x 2 models, casting the candidates", time.perf_counter() - t0, "s")
-    _coarse_unions(report, table, space)
+    seconds = time.perf_counter() - t0
     sep = separation_rows(space.n, 2, clique_cover(space))
-    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])  # the branch and bound's k-d regions
+    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])
+    return space, table, prices, sep, xy, seconds
+
+
+def _budget(report) -> None:
+    from lidarplace.optimize.budget import SolveConfig, greedy_budget, solve_budget
+
+    # the first spacing with at least 1,500 roof elements
+    space, table, prices, sep, xy, seconds = _budget_instance(ellipsoid_car(), (0.1, 0.075, 0.06, 0.055, 0.05), 1500)
+    report(f"budget: {space.n} positions x 2 models, casting the candidates", seconds, "s")
+    _coarse_unions(report, table, space)
     t1 = time.perf_counter()
     answer = solve_budget(table, prices, sep, budget=11000.0, config=SolveConfig(time_limit=60.0), positions=xy)
     seconds = time.perf_counter() - t1
     cert = answer["certificate"]
     gap = "none" if cert["gap"] is None else f"{cert['gap']:.3g}"
-    report(f"budget: MILP {len(sensors)} candidates, budget 11000 (proved: {cert['proved']}, gap {gap}, "
+    report(f"budget: MILP {table.n_candidates} candidates, budget 11000 (proved: {cert['proved']}, gap {gap}, "
            f"bound by {cert['bound_by']})", seconds if cert["proved"] else float("inf"), "s", 60.0)
     report(f"budget: seconds spent at the 60 s limit ({cert['status']})", seconds, "s", 60.0)
     report("budget: certificate gap at the 60 s limit", float("nan") if cert["gap"] is None else cert["gap"], "")
@@ -114,20 +129,10 @@ def _coarse_unions(report, table, space) -> None:
 def _budget_small(report) -> None:
     """The budget problem at `lidarplace budget`'s default spacing on the test box (117 roof positions x
     2 models): the exact search per count vector beside the Lagrangian bound and HiGHS alone."""
-    from lidarplace.optimize.beyond_run import candidates
-    from lidarplace.optimize.budget import SolveConfig, separation_rows, solve_budget
-    from lidarplace.optimize.milp import clique_cover
-    from lidarplace.optimize.objectives import candidate_table, parse_objective
+    from lidarplace.optimize.budget import SolveConfig, solve_budget
     from lidarplace.vehicle import Vehicle
 
-    box = Vehicle.box()
-    models = [get_lidar("vlp16"), get_lidar("carla-default")]
-    space, sensors = candidates(box, models, "roof", 0.25)
-    prices = np.array([4000.0 if s.model.name == "vlp16" else 1500.0 for s in sensors])
-    evs = {m: Evaluator(box, m) for m in models}
-    table = candidate_table(parse_objective("lo"), lambda m: evs[m], sensors, k=4)
-    sep = separation_rows(space.n, 2, clique_cover(space))
-    xy = np.array([[s.mount.x, s.mount.y] for s in sensors])
+    space, table, prices, sep, xy, _ = _budget_instance(Vehicle.box(), (0.25,))
     for budget, label, share in ((7000.0, "with the exact search", 0.4), (7000.0, "Lagrangian + HiGHS alone", 0.0),
                                  (9500.0, "with the exact search", 0.4)):
         t0 = time.perf_counter()

@@ -83,12 +83,12 @@ def test_a_search_stopped_by_its_deadline_settles_nothing():
     prices = np.array([1000.0] * 9 + [3000.0] * 9)
     lag = lagrangian_bound(table, prices, 8000.0)
     lag = {**lag, "vectors": [{**r, "closed": False} for r in lag["vectors"]]}  # as if none were closed
-    stopped = settle_open(table, prices, sep, 8000.0, None, lag, best=0.0, seconds=0.0)
+    stopped = settle_open(table, prices, sep, lag, best=0.0, seconds=0.0)
     assert stopped["bound"] >= lag["bound"] - 1e-15 and stopped["exact"]["settled"] == 0
     assert all(not r["closed"] for r in stopped["vectors"])
     classes, vectors = count_vectors(prices, 8000.0)
     opt = max(_brute(table, classes, v, clash) for v in vectors)
-    done = settle_open(table, prices, sep, 8000.0, None, lag, best=0.0, seconds=60.0)
+    done = settle_open(table, prices, sep, lag, best=0.0, seconds=60.0)
     assert done["exact"]["open"] == 0 and all(r["closed"] for r in done["vectors"])
     assert opt <= done["bound"] <= opt + 2e-9  # the optimum, and the bounds' float64 safety margin
     assert table.score(done["chosen"]) == pytest.approx(opt, abs=1e-12)

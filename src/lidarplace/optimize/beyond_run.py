@@ -14,7 +14,7 @@ from ..lidar import get_lidar
 from ..raycast import SensorPose
 from ..runio import vehicle_record
 from ..loader import load_vehicle
-from .budget import SolveConfig, affordable_costs, pareto_front, separation_rows, solve_budget
+from .budget import SolveConfig, affordable_costs, gap_closes, pareto_front, separation_rows, solve_budget
 from .objectives import candidate_table, parse_objective
 from .space import SearchSpace, SpaceConfig
 
@@ -67,19 +67,18 @@ def full_score(objective: dict, vehicle, sensors: list[SensorPose], k: int, min_
     return result.band_fraction(objective["class"], *objective["band"])
 
 
-def full_certificate(objective: dict, answer: dict, score_full: float) -> dict | None:
-    """The certificate of the rig the user gets, every body counted (as `optimize`'s): for %LO_k the
-    cached bound holds for the full score too (the bodies only hide rays, so no rig's full score is
-    above its cached one), and the gap is the answer's full score against it; None for the other
-    objectives (their cached distances are rounded, so the cached bound does not bound the exact score)
-    and in min-cost mode (its bound is on the cost)."""
-    cert = answer["certificate"]
-    if objective["kind"] != "lo" or cert.get("bound") is None or "cost of a rig" in cert["objective"]:
+def full_certificate(objective: dict, cert: dict, score_full: float, rel_gap: float) -> dict | None:
+    """The certificate of the rig the user gets, every body counted (as `optimize`'s), from the budget
+    MILP's certificate ``cert`` (of a maximised score, not the min-cost mode's): for %LO_k the cached
+    bound holds for the full score too (the bodies only hide rays, so no rig's full score is above its
+    cached one), and the gap is the answer's full score against it; None for the other objectives
+    (their cached distances are rounded, so the cached bound does not bound the exact score)."""
+    if objective["kind"] != "lo" or cert.get("bound") is None:
         return None
     bound = max(float(cert["bound"]), score_full)
     gap = (bound - score_full) / max(bound, 1e-12)
     return {"objective": "full (every sensor's body counted)", "score": score_full, "bound": bound, "gap": gap,
-            "proved": bool(gap <= 1e-6 * 1.01 + 1e-9), "bound_from": "the cached objective's bound"}
+            "proved": gap_closes(gap, rel_gap), "bound_from": "the cached objective's bound"}
 
 
 def _rig_label(sensors: list[SensorPose]) -> str:
@@ -110,11 +109,13 @@ def run_budget(vehicle, priced, budget, min_score, objective_text, k, max_sensor
     answer = solve_budget(table, prices, sep, budget, min_score, max_sensors, config, side, positions=xy)
     rig = [sensors[j] for j in np.flatnonzero(answer["chosen"])]
     score_full = full_score(objective, veh, rig, k, min_points)
+    certificate_full = None if min_score is not None else (  # min-cost mode: its bound is on the cost
+        full_certificate(objective, answer["certificate"], score_full, config.mip_rel_gap))
     result = {
         "kind": "budget", "vehicle": vehicle_record(veh), "objective": objective, "objective_name": table.name,
         "mounts": [s.mount.to_dict() for s in rig], "lidars": [s.model.name for s in rig], "rig": _rig_label(rig),
         "cost": answer["cost"], "score": answer["score"], "score_full": score_full,
-        "certificate": answer["certificate"], "certificate_full": full_certificate(objective, answer, score_full),
+        "certificate": answer["certificate"], "certificate_full": certificate_full,
         "candidates": {"positions": space.n, "models": list(price), "prices": price, "total": len(sensors)},
         "note": ("score and certificate are of the cached objective (vehicle occlusion only; blind-area distances "
                  "rounded up to the table's step); score_full adds the other sensors' bodies, and certificate_full "

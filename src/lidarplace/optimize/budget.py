@@ -79,6 +79,11 @@ class SolveConfig:
             raise InputError(f"exact-search share of the time limit must be in [0, 1), got {self.exact_share!r}")
 
 
+def gap_closes(gap: float, rel_gap: float) -> bool:
+    """Whether a relative gap is within the solver's tolerance (with room for rounding): "proved"."""
+    return gap <= rel_gap * 1.01 + 1e-9
+
+
 def certificate(objective: str, score: float, res, sign: float, constant: float, candidates: int, seconds: float,
                 config: SolveConfig, extra: dict | None = None) -> dict:
     """The certificate: the answer's score, the bound on ``objective`` (HiGHS's dual bound, or the
@@ -92,7 +97,7 @@ def certificate(objective: str, score: float, res, sign: float, constant: float,
     if bound is not None:  # a bound is never on the wrong side of a known answer (rounding)
         bound = max(bound, score) if sign < 0 else min(bound, score)
     gap = None if bound is None else abs(bound - score) / max(abs(bound), 1e-12)
-    closes = gap is not None and gap <= config.mip_rel_gap * 1.01 + 1e-9
+    closes = gap is not None and gap_closes(gap, config.mip_rel_gap)
     proved = bool(closes and (source in ("lagrangian", "branch and bound", "exact search") or res.status == 0))
     status = "bound met" if res is None else ("optimal" if res.status == 0 else
                                                 ("time limit" if res.status == 1 else str(res.message)))
@@ -112,7 +117,7 @@ def _feasible_start(table: Table, prices, separation, budget: float, max_sensors
     greedily reach each side constraint, then the objective; without side constraints also the best
     rig per count vector (source "search" where it is better than the greedy's)."""
     start = np.zeros(table.n_candidates, dtype=bool)
-    for _, t, least in side:
+    for t, least in side:
         reached = greedy_budget(t, prices, separation, budget, max_sensors, start=start, until=least)
         if t.score(reached) < least - 1e-12 and len(side) == 1:  # the side objective's own optimum, then
             reached = solve_budget(t, prices, separation, budget, max_sensors=max_sensors, config=config)["chosen"]
@@ -147,13 +152,13 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
         return solve_min_cost(table, prices, separation, min_score, max_sensors, config, positions)
     t0 = time.perf_counter()
     J = table.n_candidates
-    side = [(None, t, float(least)) for t, least in constraints]
+    side = [(t, float(least)) for t, least in constraints]
     start, source = _feasible_start(table, prices, separation, float(budget), max_sensors, side, config)
     lag = None
     if config.lagrange_share > 0:  # every rig within the budget, side constraints dropped: still a bound
         lag = _lagrangian(table, prices, separation, float(budget), max_sensors, start, positions, config, t0)
         found = None if lag is None else lag.get("chosen")
-        if found is not None and all(t.score(found) >= least - 1e-12 for _, t, least in side) and (
+        if found is not None and all(t.score(found) >= least - 1e-12 for t, least in side) and (
                 start is None or lag["score"] > table.score(start)):
             start, source = found, lag.get("found_by", "branch and bound")
     res, const, skipped = None, float(table.constant), False
@@ -179,7 +184,7 @@ def solve_budget(table: Table, prices: np.ndarray, separation: sp.spmatrix | Non
     if skipped:
         cert["status"] = "time limit (no time left for the MILP)"
     cert["answer"] = source  # "milp", or "greedy" / "search" / "branch and bound" where the MILP's was worse or not run
-    cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for _, t, least in side]
+    cert["constraints"] = [{"objective": t.name, "at_least": least, "value": t.score(chosen)} for t, least in side]
     return {"chosen": chosen, "cost": float(prices[chosen].sum()), "score": score, "certificate": cert}
 
 
@@ -198,7 +203,7 @@ def _lagrangian(table: Table, prices, separation, budget: float, max_sensors, st
 
         known = max(-math.inf if start is None else table.score(start), lag.get("score") or -math.inf)
         seconds = min(config.time_limit * config.exact_share, t0 + config.time_limit - time.perf_counter())
-        lag = settle_open(table, prices, separation, budget, max_sensors, lag, known, max(seconds, 0.0))
+        lag = settle_open(table, prices, separation, lag, known, max(seconds, 0.0))
     return lag
 
 
@@ -316,6 +321,6 @@ def affordable_costs(unit_prices: list[float], max_total: float, max_sensors: in
     return sorted(t for t in totals if t > 0)
 
 
-__all__ = ["SCALE", "Program", "SolveConfig", "affordable_costs", "certificate", "greedy_budget", "pareto_front", "separation_rows",
+__all__ = ["SCALE", "Program", "SolveConfig", "affordable_costs", "certificate", "gap_closes", "greedy_budget", "pareto_front", "separation_rows",
            "solve_budget",
            "solve_min_cost"]

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .lagrange import SAFETY, levels_count_vectors
+from .budget_program import conflicts
+from .lagrange import SAFETY, excess, levels_count_vectors, sets_within, start_prices
 from .objectives import Table
 
 
@@ -106,8 +107,7 @@ class _Nodes:
 
     def evaluate(self, mu: np.ndarray, node: tuple) -> tuple[float, np.ndarray]:
         """The Lagrangian bound at mu : (G,) and its subgradient (G,), as :mod:`.lagrange`."""
-        excess = np.maximum(self.marginal[None, :] - mu[:, None], 0.0)
-        value = self.constant + float(self.weights @ excess.sum(axis=1))
+        value = self.constant + excess(self.weights, self.marginal, mu)
         price = (self.weights * mu).astype(np.float32)
         cover = np.zeros(len(mu), dtype=np.float64)
         for lo, hi, c in node:
@@ -120,8 +120,7 @@ class _Nodes:
 
     def bound(self, mu: np.ndarray, node: tuple) -> float:
         """The Lagrangian bound at mu in float64 (the float32 steps only search for mu)."""
-        excess = np.maximum(self.marginal[None, :] - mu[:, None], 0.0)
-        value = self.constant + float(self.weights @ excess.sum(axis=1))
+        value = self.constant + excess(self.weights, self.marginal, mu)
         price = self.weights * mu
         ex = self.exact
         for lo, hi, c in node:
@@ -158,7 +157,7 @@ class _Nodes:
 
     def completions(self, node: tuple) -> int:
         """How many sets the node holds (every region at most its count)."""
-        return math.prod(sum(math.comb(hi - lo, s) for s in range(min(c, hi - lo) + 1)) for lo, hi, c in node)
+        return sets_within([hi - lo for lo, hi, _ in node], [c for _, _, c in node])
 
     def best_set(self, node: tuple, chunk: int = 512) -> tuple[float, np.ndarray | None]:
         """The best score over the node's sets that keep the separation rows, by enumeration.
@@ -191,9 +190,7 @@ class _Nodes:
         cols = np.unique(sets[sets < pad])
         if len(cols) < 2:
             return np.ones(len(sets), dtype=bool)
-        block = self.sep[:, cols]
-        clash = (block.T @ block).toarray() > 0
-        np.fill_diagonal(clash, False)
+        clash = conflicts(self.sep[:, cols])
         where = np.searchsorted(cols, np.minimum(sets, cols[-1]))
         ok = np.ones(len(sets), dtype=bool)
         for a, b in itertools.combinations(range(sets.shape[1]), 2):
@@ -214,15 +211,6 @@ def _split(node: tuple) -> list[tuple] | None:
     rest = node[:i] + node[i + 1:]
     return [tuple(sorted(rest + tuple((a, b, n) for a, b, n in ((lo, mid, k), (mid, hi, c - k)) if n > 0)))
             for k in range(c + 1)]
-
-
-def _start_mu(table: Table, chosen: np.ndarray | None) -> np.ndarray:
-    """The roots' multipliers: each cell's next marginal at the known answer (as :mod:`.lagrange`)."""
-    m = np.asarray(table.marginal, dtype=np.float64)
-    if chosen is None or not np.any(chosen):
-        return np.full(table.matrix.shape[0], m[min(1, len(m) - 1)])
-    n = np.asarray(table.matrix @ np.asarray(chosen, dtype=np.float64)).ravel().astype(np.int64)
-    return np.append(m, 0.0)[np.minimum(n, len(m))]
 
 
 def _roots(classes: list[np.ndarray], vectors: np.ndarray) -> list[tuple]:
@@ -257,7 +245,7 @@ def branch_and_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
     best = best_score if math.isfinite(best_score) else float(table.constant)
     found, stats = None, {"bounded": 0, "expanded": 0, "pruned": 0, "enumerated": 0, "sets_scored": 0}
     settled = np.full(len(vectors), -math.inf)  # per root: the largest bound or score of a closed node
-    mu0 = _start_mu(table, chosen)
+    mu0 = start_prices(table.matrix, table.marginal, chosen)  # the roots' multipliers
     heap = [(-math.inf, i, node, mu0, 1.0, i) for i, node in enumerate(_roots(classes, vectors))]
     count, deadline, checkpoint, next_check = len(heap), t0 + config.seconds, math.inf, config.stall_nodes
     for _ in range(config.max_nodes):

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .lagrange import SAFETY
+from .budget_program import conflicts
+from .lagrange import SAFETY, sets_within
 from .objectives import Table
 
 
@@ -68,10 +69,7 @@ class _Rows:
         self.constant = float(table.constant)
         J = table.n_candidates
         sep = sp.csr_matrix(separation) if separation is not None and separation.shape[0] else sp.csr_matrix((0, J))
-        sep = sep[:, members]
-        clash = (sep.T @ sep).toarray() > 0
-        np.fill_diagonal(clash, False)
-        self.clash = clash  # (m, m): never both in a rig
+        self.clash = conflicts(sep[:, members])  # (m, m): never both in a rig
 
     def value(self, n: np.ndarray) -> float:
         """f of the cell counts n : (G,) int."""
@@ -108,8 +106,7 @@ class _Search:
     def allowed(self, slot: int, start: int, blocked: np.ndarray) -> np.ndarray:
         """Candidates (indices) the sensor ``slot`` may take: its class's order from ``start`` on
         (0 for the first sensor of a class), none in conflict with the set."""
-        cls = self.orders[self.slots[slot]]
-        tail = cls[start:] if start >= 0 else cls
+        tail = self.orders[self.slots[slot]][start:]
         return tail[~blocked[tail]]
 
     def run(self) -> None:
@@ -171,24 +168,15 @@ class _Search:
         """One or two sensors to come: every allowed completion scored exactly at once."""
         self._offer(value, chosen)  # no candidate left to add is possible
         first = self.allowed(slot, start, blocked)
-        if len(self.slots) - slot == 1:
-            if len(first):
-                j = int(first[np.argmax(g[first])])
+        two = len(self.slots) - slot == 2
+        same = two and self.slots[slot + 1] == self.slots[slot]
+        second = first if same or not two else self.allowed(slot + 1, 0, blocked)
+        for pool in (first,) if same or not two else (first, second):  # one alone: a partner may not exist
+            if len(pool):
+                j = int(pool[np.argmax(g[pool])])
                 self._offer(value + max(float(g[j]), 0.0), chosen + [j])
-            else:
-                self._offer(value, chosen)
-            return
-        same = self.slots[slot + 1] == self.slots[slot]
-        second = first if same else self.allowed(slot + 1, 0, blocked)
-        if len(first):  # each alone (its partner's class may be empty, or every partner clash)
-            j = int(first[np.argmax(g[first])])
-            self._offer(value + max(float(g[j]), 0.0), chosen + [j])
-        if len(second):
-            j = int(second[np.argmax(g[second])])
-            self._offer(value + max(float(g[j]), 0.0), chosen + [j])
-        if len(first) == 0 or len(second) == 0:
-            return
-        self._pairs(first, second, same, chosen, n, value, g)
+        if two and len(first) and len(second):
+            self._pairs(first, second, same, chosen, n, value, g)
 
     def _pairs(self, first, second, same, chosen, n, value, g) -> None:
         """The exact best pair (k in first, l in second; k before l in the order if the same class)."""
@@ -199,7 +187,7 @@ class _Search:
         if len(first) == 0 or len(second) == 0:
             return
         d2 = self.r.weights * self.r.step2[np.minimum(n, self.r.L)]
-        rank = self.rank
+        rank = self.rank  # positions in the class's order: each pair once
         right = self.r.rows[second]
         for a in range(0, len(first), self.config.block):
             ks = first[a:a + self.config.block]
@@ -248,37 +236,33 @@ def best_for_counts(table: Table, classes: list[np.ndarray], counts, separation=
             "nodes": int(search.nodes), "seconds": time.perf_counter() - t0}
 
 
-def _space_size(classes: list[np.ndarray], counts) -> float:
-    """How many sets a count vector holds (its classes' combinations, at most the counts)."""
-    return math.prod(sum(math.comb(len(c), s) for s in range(int(n) + 1)) for c, n in zip(classes, counts))
-
-
-def settle_open(table: Table, prices, separation, budget: float, max_sensors, lag: dict, best: float,
-                seconds: float, config: ExactConfig | None = None) -> dict:
-    """The Lagrangian certificate ``lag`` (:func:`.budget_bnb.budget_bound`'s) with its open count
-    vectors searched exactly, the smallest first, each with an even share of the time left: a vector
-    whose search finishes is closed at its optimum. ``best``: the best known score. Returns ``lag``
+def settle_open(table: Table, prices, separation, lag: dict, best: float, seconds: float,
+                config: ExactConfig | None = None) -> dict:
+    """The Lagrangian certificate ``lag`` (:func:`.budget_bnb.budget_bound`'s: a row per maximal count
+    vector of the prices within the budget, keyed by price) with its open count vectors searched
+    exactly, the smallest first, each with an even share of the time left: a vector whose search
+    finishes is closed at its optimum. ``best``: the best known score. Returns ``lag``
     updated (its bound, rows, "by", and "chosen" / "score" where a better set was met), plus "exact":
     {"settled", "open", "nodes", "seconds"}; unchanged where the search does not apply."""
-    from .lagrange import levels_count_vectors
-
     t0 = time.perf_counter()
-    found = levels_count_vectors(table, prices, budget, max_sensors, 64)
     rows_ = [dict(r) for r in lag.get("vectors", [])]
-    open_rows = [r for r in rows_ if not r["closed"]]
-    if found is None or not open_rows:
+    prices = np.asarray(prices, dtype=np.float64)
+    unit = np.unique(prices)  # the price classes, as the rows' keys name them
+    classes = [np.flatnonzero(prices == p) for p in unit]
+
+    def counts(row: dict) -> list[int]:
+        return [int(row["counts"].get(f"{p:g}", 0)) for p in unit]
+
+    todo = sorted((r for r in rows_ if not r["closed"]), key=lambda r: sets_within(map(len, classes), counts(r)))
+    if not todo:
         return lag
-    classes, vectors = found
-    unit = [f"{p:g}" for p in np.unique(np.asarray(prices, dtype=np.float64))]
-    counts_of = {tuple(r["counts"].get(u, 0) for u in unit): r for r in open_rows}
-    todo = sorted((v for v in vectors if tuple(int(c) for c in v) in counts_of), key=lambda v: _space_size(classes, v))
     out = {**lag, "vectors": rows_}
     stats = {"settled": 0, "open": len(todo), "nodes": 0}
-    for i, v in enumerate(todo):
+    for i, row in enumerate(todo):
         share = (t0 + seconds - time.perf_counter()) / (len(todo) - i)
         if share <= 0:
             break
-        res = best_for_counts(table, classes, v, separation, best, share, config)
+        res = best_for_counts(table, classes, counts(row), separation, best, share, config)
         if res is None:  # too large to keep dense: left to the bound
             continue
         stats["nodes"] += res["nodes"]
@@ -286,7 +270,6 @@ def settle_open(table: Table, prices, separation, budget: float, max_sensors, la
             best = res["optimum"]
             out.update(chosen=res["chosen"], score=table.score(res["chosen"]), found_by="exact search")
         if res["finished"]:
-            row = counts_of[tuple(int(c) for c in v)]
             row.update(bound=float(res["optimum"]) + SAFETY, closed=True, by="exact search")
             stats["settled"] += 1
             stats["open"] -= 1

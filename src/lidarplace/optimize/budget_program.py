@@ -116,6 +116,14 @@ class Program:
                              "presolve": False})
 
 
+def conflicts(separation) -> np.ndarray:
+    """(J, J) bool: the pairs of candidates that share a separation row (r, J) (never both in a rig)."""
+    sep = sp.csr_matrix(separation)
+    clash = (sep.T @ sep).toarray() > 0
+    np.fill_diagonal(clash, False)
+    return clash
+
+
 def separation_rows(n: int, n_types: int, cliques=()) -> sp.csr_matrix:
     """(r, n_types n): one sensor per element, and one per clique of elements (``cliques``: lists of
     element indices closer than the separation, e.g. :func:`lidarplace.optimize.milp.clique_cover`)."""
@@ -132,4 +140,4 @@ def separation_rows(n: int, n_types: int, cliques=()) -> sp.csr_matrix:
 
 
 
-__all__ = ["SCALE", "Program", "separation_rows"]
+__all__ = ["SCALE", "Program", "conflicts", "separation_rows"]

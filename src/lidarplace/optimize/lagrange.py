@@ -88,8 +88,7 @@ class _Dual:
 
     def evaluate(self, mu: np.ndarray, counts: np.ndarray) -> tuple[float, np.ndarray]:
         """mu : (G,) in [0, w_1]; counts : (P,). Returns (bound, subgradient (G,) in mu)."""
-        excess = np.maximum(self.marginal[None, :] - mu[:, None], 0.0)
-        first = float(self.weights @ excess.sum(axis=1))
+        first = excess(self.weights, self.marginal, mu)
         value = self.tr @ (self.weights * mu)  # (J,) each candidate's priced coverage
         chosen = []
         top = 0.0
@@ -105,6 +104,11 @@ class _Dual:
             cover = np.asarray(self.csc[:, np.concatenate(chosen)].sum(axis=1)).ravel()
         active = (self.marginal[None, :] > mu[:, None]).sum(axis=1)
         return self.constant + first + top, self.weights * (cover - active)
+
+
+def sets_within(sizes, counts) -> int:
+    """How many sets take at most counts[i] of the sizes[i] candidates of each class."""
+    return math.prod(sum(math.comb(int(m), s) for s in range(min(int(c), int(m)) + 1)) for m, c in zip(sizes, counts))
 
 
 def levels_count_vectors(table: Table, prices, budget: float, max_sensors: int | None, max_vectors: int):
@@ -147,14 +151,20 @@ def _minimise(dual: _Dual, counts: np.ndarray, mu: np.ndarray, target: float, de
     return best, best_mu, factor
 
 
-def _start(dual: _Dual, chosen: np.ndarray | None) -> np.ndarray:
-    """Initial mu: each cell's next marginal at the known answer (its gains then price the bound, as
-    in Nemhauser and Wolsey's inequality); w_2 without an answer."""
-    L = len(dual.marginal)
+def start_prices(matrix, marginal: np.ndarray, chosen: np.ndarray | None) -> np.ndarray:
+    """Initial mu (G,): each cell's next marginal at the known answer ``chosen`` ((J,) bool; its gains
+    then price the bound, as in Nemhauser and Wolsey's inequality); w_2 without an answer.
+    matrix : (G, J) the levels table's rows; marginal : (L,)."""
+    m = np.asarray(marginal, dtype=np.float64)
     if chosen is None or not np.any(chosen):
-        return np.full(len(dual.weights), dual.marginal[min(1, L - 1)])
-    n = np.asarray(dual.csc @ np.asarray(chosen, dtype=np.float64)).ravel().astype(np.int64)
-    return np.append(dual.marginal, 0.0)[np.minimum(n, L)]
+        return np.full(matrix.shape[0], m[min(1, len(m) - 1)])
+    n = np.asarray(matrix @ np.asarray(chosen, dtype=np.float64)).ravel().astype(np.int64)
+    return np.append(m, 0.0)[np.minimum(n, len(m))]
+
+
+def excess(weights: np.ndarray, marginal: np.ndarray, mu: np.ndarray) -> float:
+    """The bound's part from the priced-out level rows: sum_g W_g sum_p (w_p - mu_g)^+, mu (G,)."""
+    return float(weights @ np.maximum(marginal[None, :] - mu[:, None], 0.0).sum(axis=1))
 
 
 def lagrangian_bound(table: Table, prices: np.ndarray, budget: float, max_sensors: int | None = None,
@@ -176,7 +186,7 @@ def lagrangian_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
     dual = _Dual(table, classes)
     target = best_score if math.isfinite(best_score) else float(table.constant)
     bounds = np.full(len(vectors), math.inf)
-    mus = [_start(dual, chosen)] * len(vectors)
+    mus = [start_prices(dual.csc, dual.marginal, chosen)] * len(vectors)
     factors = np.ones(len(vectors))
     deadline, rounds = t0 + config.seconds, 0
     while time.perf_counter() < deadline:  # the largest open bound next: it is the problem's bound
@@ -193,4 +203,5 @@ def lagrangian_bound(table: Table, prices: np.ndarray, budget: float, max_sensor
             "seconds": time.perf_counter() - t0}
 
 
-__all__ = ["LagrangeConfig", "count_vectors", "lagrangian_bound", "levels_count_vectors"]
+__all__ = ["LagrangeConfig", "count_vectors", "excess", "lagrangian_bound", "levels_count_vectors", "sets_within",
+           "start_prices"]
